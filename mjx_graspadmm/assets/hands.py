@@ -1,0 +1,268 @@
+"""Hands: an MJCF model plus a hand spec YAML, checked against each other.
+
+A hand spec names the root body (which gets a free joint in every scene), the actuated joints in
+qpos order, body groups (fingers and palm; templates require groups to touch), and contact
+candidates: named points with outward normals in their body's frame. Any MJCF + spec pair works,
+no code changes; :func:`load_hand` rejects a spec that does not match its MJCF with a
+:class:`HandError` naming the file and the bad entry.
+
+Built-in hands live in ``scenes/hands/<name>.xml`` + ``<name>.yaml``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Mapping
+
+import mujoco
+import numpy as np
+import yaml
+
+SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
+HANDS_DIR = SCENES_DIR / "hands"
+
+# Candidate points farther than this from their body's collision geometry are rejected.
+DEFAULT_POINT_TOLERANCE = 2e-3
+
+
+class HandError(ValueError):
+    """The hand MJCF or its spec is invalid; the message names the file and the entry."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class HandAsset:
+    """A hand ready for scene building.
+
+    Attributes:
+      name: hand name.
+      mjcf_path, spec_path: absolute source paths.
+      root_body: body that carries the free joint in the scenes.
+      joint_names: (nj,) actuated joints in qpos order.
+      joint_ranges: (nj, 2) joint limits in radians.
+      body_names: every body of the hand (root first, MJCF order).
+      groups: group name -> body names (fingers and palm).
+      candidate_names: (C,) contact-candidate names.
+      candidate_bodies: (C,) body name of each candidate.
+      candidate_points: (C, 3) points in their body frame (m).
+      candidate_normals: (C, 3) unit outward normals in their body frame.
+    """
+
+    name: str
+    mjcf_path: Path
+    spec_path: Path
+    root_body: str
+    joint_names: tuple[str, ...]
+    joint_ranges: np.ndarray
+    body_names: tuple[str, ...]
+    groups: Mapping[str, tuple[str, ...]]
+    candidate_names: tuple[str, ...]
+    candidate_bodies: tuple[str, ...]
+    candidate_points: np.ndarray
+    candidate_normals: np.ndarray
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    def group_of_body(self, body: str) -> str | None:
+        for g, bodies in self.groups.items():
+            if body in bodies:
+                return g
+        return None
+
+    def candidate(self, name: str) -> tuple[str, np.ndarray, np.ndarray]:
+        """(body, point, normal) of a named contact candidate."""
+        try:
+            i = self.candidate_names.index(name)
+        except ValueError:
+            raise KeyError(f"hand {self.name}: unknown contact candidate {name!r}") from None
+        return self.candidate_bodies[i], self.candidate_points[i], self.candidate_normals[i]
+
+    def model(self) -> mujoco.MjModel:
+        """The hand alone (fixed base) compiled from its MJCF."""
+        return mujoco.MjModel.from_xml_path(str(self.mjcf_path))
+
+
+def builtin_hands() -> list[str]:
+    return sorted(p.stem for p in HANDS_DIR.glob("*.yaml"))
+
+
+def resolve_hand(hand: str) -> tuple[Path, Path]:
+    """``name`` of a built-in hand, or ``path/to/hand.xml:path/to/spec.yaml``, or a spec path."""
+    if ":" in hand:
+        mjcf, spec = hand.split(":", 1)
+        return Path(mjcf), Path(spec)
+    if hand.endswith((".yaml", ".yml")):
+        return None, Path(hand)  # type: ignore[return-value]
+    spec = HANDS_DIR / f"{hand}.yaml"
+    if not spec.is_file():
+        raise HandError(f"hand {hand!r}: not a built-in hand (known: {builtin_hands()}) "
+                        "and not 'MJCF:SPEC' paths")
+    return None, spec  # type: ignore[return-value]
+
+
+def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
+              spec: str | Path | None = None) -> HandAsset:
+    """Load and cross-check a hand. Either ``hand`` (see :func:`resolve_hand`) or ``spec``
+    (+ optional ``mjcf`` overriding the spec's own ``mjcf`` entry)."""
+    if hand is not None:
+        mjcf, spec = resolve_hand(hand)
+    if spec is None:
+        raise HandError("load_hand: give a hand name or a spec path")
+    spec_path = Path(spec).resolve()
+    if not spec_path.is_file():
+        raise HandError(f"hand spec {spec_path}: file not found")
+    try:
+        raw = yaml.safe_load(spec_path.read_text())
+    except yaml.YAMLError as exc:
+        raise HandError(f"hand spec {spec_path}: invalid YAML ({exc})") from exc
+    if not isinstance(raw, dict):
+        raise HandError(f"hand spec {spec_path}: expected a mapping")
+
+    def need(key):
+        if key not in raw:
+            raise HandError(f"hand spec {spec_path}: missing key {key!r}")
+        return raw[key]
+
+    known = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
+             "point_tolerance"}
+    unknown = set(raw) - known
+    if unknown:
+        raise HandError(f"hand spec {spec_path}: unknown keys {sorted(unknown)}")
+
+    if mjcf is None:
+        mjcf = spec_path.parent / str(need("mjcf"))
+    mjcf_path = Path(mjcf).resolve()
+    if not mjcf_path.is_file():
+        raise HandError(f"hand MJCF {mjcf_path}: file not found (from spec {spec_path})")
+    try:
+        model = mujoco.MjModel.from_xml_path(str(mjcf_path))
+    except Exception as exc:  # mujoco raises ValueError with the parser message
+        raise HandError(f"hand MJCF {mjcf_path}: does not compile ({exc})") from exc
+
+    where = f"hand spec {spec_path} (MJCF {mjcf_path.name})"
+    body_ids = {model.body(i).name: i for i in range(1, model.nbody)}
+    root = str(need("root_body"))
+    if root not in body_ids:
+        raise HandError(f"{where}: root_body {root!r} is not a body of the MJCF")
+    if model.body_parentid[body_ids[root]] != 0:
+        raise HandError(f"{where}: root_body {root!r} must be a direct child of the worldbody")
+    if any(model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in range(model.njnt)):
+        raise HandError(f"{where}: the MJCF has a free joint; remove it (scenes add their own)")
+    hand_bodies = [n for n, i in body_ids.items() if _is_descendant(model, i, body_ids[root])]
+
+    joints = [str(j) for j in need("joints")]
+    model_joints = [model.joint(j).name for j in range(model.njnt)]
+    for j in joints:
+        if j not in model_joints:
+            raise HandError(f"{where}: joint {j!r} is not a joint of the MJCF")
+    if len(joints) != len(model_joints):
+        raise HandError(f"{where}: joint-count mismatch: spec lists {len(joints)}, "
+                        f"MJCF has {len(model_joints)} ({model_joints})")
+    if joints != model_joints:
+        raise HandError(f"{where}: joints must be listed in qpos order {model_joints}")
+    jids = [model.joint(j).id for j in joints]
+    ranges = np.array([model.jnt_range[j] if model.jnt_limited[j] else (-np.pi, np.pi)
+                       for j in jids], dtype=np.float64)
+
+    groups_raw = need("groups")
+    if not isinstance(groups_raw, dict) or not groups_raw:
+        raise HandError(f"{where}: groups must be a non-empty mapping name -> [bodies]")
+    groups = {}
+    for g, bodies in groups_raw.items():
+        for b in bodies:
+            if b not in body_ids:
+                raise HandError(f"{where}: group {g!r} names unknown body {b!r}")
+        groups[str(g)] = tuple(str(b) for b in bodies)
+
+    tol = float(raw.get("point_tolerance", DEFAULT_POINT_TOLERANCE))
+    cands = need("contact_candidates")
+    if not isinstance(cands, dict) or not cands:
+        raise HandError(f"{where}: contact_candidates must be a non-empty mapping")
+    names, bodies, points, normals = [], [], [], []
+    for cname, entry in cands.items():
+        cw = f"{where}: contact candidate {cname!r}"
+        if not isinstance(entry, dict) or set(entry) != {"body", "point", "normal"}:
+            raise HandError(f"{cw}: expected {{body, point, normal}}")
+        body = str(entry["body"])
+        if body not in body_ids:
+            raise HandError(f"{cw}: unknown body {body!r}")
+        p = np.asarray(entry["point"], dtype=np.float64)
+        n = np.asarray(entry["normal"], dtype=np.float64)
+        if p.shape != (3,) or n.shape != (3,) or not (np.all(np.isfinite(p))
+                                                       and np.all(np.isfinite(n))):
+            raise HandError(f"{cw}: point and normal must be 3 finite numbers")
+        if not 0.5 < np.linalg.norm(n) < 1.5:
+            raise HandError(f"{cw}: normal {n.tolist()} is not a unit vector")
+        n = n / np.linalg.norm(n)
+        dist = _distance_to_body_geoms(model, body_ids[body], p)
+        if dist is None:
+            raise HandError(f"{cw}: body {body!r} has no collision geometry")
+        if dist > tol:
+            raise HandError(f"{cw}: point {p.tolist()} is {dist * 1e3:.1f} mm from the "
+                            f"collision geometry of {body!r} (tolerance {tol * 1e3:.1f} mm)")
+        names.append(str(cname)); bodies.append(body); points.append(p); normals.append(n)
+
+    return HandAsset(
+        name=str(raw.get("name", spec_path.stem)), mjcf_path=mjcf_path, spec_path=spec_path,
+        root_body=root, joint_names=tuple(joints), joint_ranges=ranges,
+        body_names=tuple(hand_bodies), groups=groups, candidate_names=tuple(names),
+        candidate_bodies=tuple(bodies), candidate_points=np.array(points),
+        candidate_normals=np.array(normals))
+
+
+def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = model.body_parentid[body]
+    return False
+
+
+def is_collision_geom(model: mujoco.MjModel, g: int) -> bool:
+    return bool(model.geom_contype[g] or model.geom_conaffinity[g])
+
+
+def _distance_to_body_geoms(model: mujoco.MjModel, body: int, p_body: np.ndarray) -> float | None:
+    """Smallest |signed distance| from a body-frame point to the body's collision geoms."""
+    best = None
+    for g in np.nonzero(model.geom_bodyid == body)[0]:
+        if not is_collision_geom(model, g):
+            continue
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        local = rot.reshape(3, 3).T @ (p_body - model.geom_pos[g])
+        d = abs(primitive_sdf(model, g, local))
+        best = d if best is None else min(best, d)
+    return best
+
+
+def primitive_sdf(model: mujoco.MjModel, g: int, x: np.ndarray) -> float:
+    """Signed distance of a geom-frame point to geom ``g`` (exact for primitives; for meshes,
+    the distance to the plane set of the convex hull, exact on faces, a lower bound near edges)."""
+    t = model.geom_type[g]
+    s = model.geom_size[g]
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(np.linalg.norm(x) - s[0])
+    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        z = np.clip(x[2], -s[1], s[1])
+        return float(np.linalg.norm(x - np.array([0, 0, z])) - s[0])
+    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        dr = np.hypot(x[0], x[1]) - s[0]
+        dz = abs(x[2]) - s[1]
+        return float(min(max(dr, dz), 0.0) + np.hypot(max(dr, 0.0), max(dz, 0.0)))
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        q = np.abs(x) - s[:3]
+        return float(np.linalg.norm(np.maximum(q, 0.0)) + min(q.max(), 0.0))
+    if t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        k = np.linalg.norm(x / s[:3])
+        return float((k - 1.0) * s[:3].min())
+    if t == mujoco.mjtGeom.mjGEOM_MESH:
+        from scipy.spatial import ConvexHull
+        mid = model.geom_dataid[g]
+        start, n = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
+        verts = model.mesh_vert[start:start + n]
+        eq = ConvexHull(verts).equations
+        return float(np.max(eq[:, :3] @ x + eq[:, 3]))
+    raise HandError(f"geom {model.geom(g).name!r}: unsupported geom type {t} for contact points")

@@ -1,0 +1,334 @@
+"""Frozen configuration dataclasses for every stage, loaded from YAML plus CLI overrides.
+
+The defaults reproduce the paper (GraspADMM) and its peers' constants; see PROTOCOL.md.
+A config file is a mapping ``section -> {key: value}``; command-line overrides are
+``section.key=value`` strings whose values are parsed as YAML scalars/lists.
+
+Unknown sections or keys, and values of the wrong type, raise :class:`ConfigError` naming
+the offending ``section.key`` and where it came from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration key or value is invalid; the message names it and its source."""
+
+
+@dataclass(frozen=True)
+class ObjectConfig:
+    """Object assets: normalisation, sizes, convex pieces and mesh-tensor budgets."""
+
+    # Object sizes in metres = bounding-box half-diagonal after normalisation (PROTOCOL §8).
+    sizes: tuple[float, ...] = (0.05, 0.08, 0.11, 0.14, 0.17, 0.20)
+    # Fixed number of convex pieces P in the MJX optimisation scene (padded / merged to fit).
+    num_pieces: int = 16
+    # Hull-vertex budget per piece in the MJX scene (MuJoCo maxhullvert).
+    gpu_max_hull_vertices: int = 32
+    # Hull-vertex budget per piece in the exact CPU validation scene.
+    cpu_max_hull_vertices: int = 64
+    # Surface triangles F of the padded mesh tensor (meshes are simplified to fit).
+    max_faces: int = 2048
+    # Voxel grid cells per axis for the closest-point acceleration structure.
+    grid_resolution: int = 8
+    # Candidate triangles per voxel cell (padded).
+    max_faces_per_cell: int = 128
+    # CoACD concavity threshold for objects without their own convex pieces.
+    coacd_threshold: float = 0.05
+    # Preprocessing cache folder ("" = ~/.cache/mjx_graspadmm).
+    cache_dir: str = ""
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """Force-closure QP metric e (PROTOCOL §1)."""
+
+    # Friction-pyramid edges per contact (4 or 8); plus 2 torsional edges when mu_t > 0.
+    num_edges: int = 4
+    # In the ADMM loop.
+    loop_mu: float = 0.1
+    loop_mu_t: float = 0.0
+    loop_lb: float = 0.01
+    loop_iterations: int = 30
+    # In the post-filter.
+    filter_mu: float = 0.6
+    filter_mu_t: float = 0.0
+    filter_lb: float = 0.0
+    filter_iterations: int = 300
+    filter_threshold: float = 1e-3
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Optimisation scene (PROTOCOL §3) and evaluation scene (PROTOCOL §5)."""
+
+    opt_timestep: float = 0.002
+    opt_weld_torquescale: float = 10.0
+    opt_kp: float = 5.0
+    joint_margin: float = 0.1
+    hand_solref: tuple[float, float] = (0.005, 1.0)
+    hand_solimp: tuple[float, float, float, float, float] = (0.9, 0.99, 0.001, 0.5, 2.0)
+    eval_timestep: float = 0.004
+    eval_kp: float = 5.0
+    eval_noslip_iterations: int = 2
+    eval_impratio: float = 10.0
+    eval_weld_solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    object_mass: float = 0.1
+    friction: float = 0.6
+    torsional_friction: float = 0.02
+    # MJX collision budget (custom numerics max_geom_pairs / max_contact_points).
+    mjx_max_geom_pairs: int = 2
+    mjx_max_contact_points: int = 16
+    # MJX backend: "jax" (default) or "warp" (needs warp-lang).
+    mjx_impl: str = "jax"
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """Dexonomy-style sampling-based initialisation (PROTOCOL §8, paper §III-A)."""
+
+    surface_points: int = 1024
+    rotations: int = 8
+    hypotheses: int = 8192
+    align_steps: int = 100
+    align_lr: float = 1e-2
+    attempts: int = 100
+    max_alignment_distance: float = 0.01
+    max_normal_misalignment: float = 0.5
+    max_penetration: float = 0.005
+    qp_threshold: float = 1.0
+
+
+@dataclass(frozen=True)
+class AdmmConfig:
+    """ADMM refinement (PROTOCOL §2)."""
+
+    # "admm" (GraspADMM) or "fixed_contact" (Dexonomy's own refinement).
+    mode: str = "admm"
+    iterations: int = 50
+    # Penalty rho; "inf" freezes the object targets, 0 leaves the hand where it started.
+    rho: float = 1e3
+    step_size: float = 2e-4
+    substeps: int = 10
+    spring_k: float = 500.0
+    annealing: bool = True
+    lambda_reset: float = 2e-2
+    contact_distance: float = 1e-3
+    # fixed_contact baseline (Dexonomy): springs along normal / tangential, iterations.
+    baseline_normal_k: float = 500.0
+    baseline_tangential_k: float = 100.0
+    baseline_iterations: int = 20
+    baseline_tolerance: float = 1e-4
+    batch_size: int = 1024
+
+
+@dataclass(frozen=True)
+class ValidateConfig:
+    """Exact CPU MuJoCo validation (PROTOCOL §4-5)."""
+
+    contact_tolerance: float = 2e-3
+    disturbance_force: float = 1.0
+    disturbance_duration: float = 2.0
+    max_translation: float = 0.05
+    max_rotation_deg: float = 15.0
+    squeeze_gain: float = 10.0
+    pregrasp_margin: float = 0.045
+    pregrasp_steps: int = 20
+    pregrasp_waypoints: int = 10
+    workers: int = 0  # 0 = all cores
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The pipeline (python -m mjx_graspadmm.run)."""
+
+    # Objects: "builtin", a folder, a glob, or a text file listing paths.
+    objects: str = "builtin"
+    # Hand: a built-in name ("allegro_right") or "path/to/hand.xml:path/to/spec.yaml".
+    hand: str = "allegro_right"
+    output: str = "outputs/default"
+    seed: int = 0
+    devices: int = 0  # 0 = all local accelerators
+    log_level: str = "INFO"
+
+
+@dataclass(frozen=True)
+class Config:
+    objects: ObjectConfig = field(default_factory=ObjectConfig)
+    quality: QualityConfig = field(default_factory=QualityConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    init: InitConfig = field(default_factory=InitConfig)
+    admm: AdmmConfig = field(default_factory=AdmmConfig)
+    validate: ValidateConfig = field(default_factory=ValidateConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+_ADMM_MODES = ("admm", "fixed_contact")
+_MJX_IMPLS = ("jax", "warp")
+
+
+def _check_semantics(cfg: Config, source: str) -> None:
+    """Range checks that types alone cannot express."""
+    problems = []
+    if cfg.admm.mode not in _ADMM_MODES:
+        problems.append(f"admm.mode must be one of {_ADMM_MODES}, got {cfg.admm.mode!r}")
+    if cfg.scene.mjx_impl not in _MJX_IMPLS:
+        problems.append(f"scene.mjx_impl must be one of {_MJX_IMPLS}, got {cfg.scene.mjx_impl!r}")
+    if cfg.quality.num_edges not in (4, 8):
+        problems.append(f"quality.num_edges must be 4 or 8, got {cfg.quality.num_edges}")
+    if cfg.admm.rho < 0:
+        problems.append(f"admm.rho must be >= 0 (or inf), got {cfg.admm.rho}")
+    if not cfg.objects.sizes or any(s <= 0 for s in cfg.objects.sizes):
+        problems.append(f"objects.sizes must be positive, got {cfg.objects.sizes}")
+    for sec in dataclasses.fields(cfg):
+        for f in dataclasses.fields(getattr(cfg, sec.name)):
+            v = getattr(getattr(cfg, sec.name), f.name)
+            if isinstance(v, int) and not isinstance(v, bool) and f.name in _POSITIVE_INTS and v <= 0:
+                problems.append(f"{sec.name}.{f.name} must be > 0, got {v}")
+    if problems:
+        raise ConfigError(f"{source}: " + "; ".join(problems))
+
+
+_POSITIVE_INTS = {
+    "num_pieces", "gpu_max_hull_vertices", "cpu_max_hull_vertices", "max_faces", "grid_resolution",
+    "max_faces_per_cell", "loop_iterations", "filter_iterations", "surface_points", "rotations",
+    "hypotheses", "align_steps", "attempts", "iterations", "substeps", "batch_size",
+    "baseline_iterations", "pregrasp_steps", "pregrasp_waypoints",
+}
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    """Convert a YAML value to the annotated type, or raise ConfigError naming ``where``."""
+    origin = typing.get_origin(tp)
+    if tp is float:
+        if isinstance(value, bool):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        number = None
+        if isinstance(value, (int, float)):
+            number = float(value)
+        elif isinstance(value, str):  # YAML 1.1 reads "1e3" and "inf" as strings
+            try:
+                number = float(value.strip().replace(".inf", "inf"))
+            except ValueError:
+                pass
+        if number is not None and number == number:  # NaN is never a valid setting
+            return number
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected a list of {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    raise ConfigError(f"{where}: unsupported type {tp}")  # pragma: no cover - programming error
+
+
+def _section_types(section_cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(section_cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(section_cls)}
+
+
+def _apply(cfg: Config, updates: Mapping[str, Any], source: str) -> Config:
+    if not isinstance(updates, Mapping):
+        raise ConfigError(f"{source}: expected a mapping of sections, got {type(updates).__name__}")
+    sections = {f.name: f for f in dataclasses.fields(Config)}
+    new_sections = {}
+    for sec_name, values in updates.items():
+        if sec_name not in sections:
+            raise ConfigError(f"{source}: unknown section {sec_name!r} (known: {sorted(sections)})")
+        if values is None:
+            continue
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{source}: section {sec_name!r} must be a mapping")
+        current = new_sections.get(sec_name, getattr(cfg, sec_name))
+        types_ = _section_types(type(current))
+        changes = {}
+        for key, value in values.items():
+            if key not in types_:
+                raise ConfigError(
+                    f"{source}: unknown key {sec_name}.{key} (known: {sorted(types_)})")
+            changes[key] = _coerce(value, types_[key], f"{source}: {sec_name}.{key}")
+        new_sections[sec_name] = dataclasses.replace(current, **changes)
+    out = dataclasses.replace(cfg, **new_sections)
+    _check_semantics(out, source)
+    return out
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """Parse one ``section.key=value`` override; the value is read as YAML."""
+    if "=" not in text:
+        raise ConfigError(f"override {text!r}: expected section.key=value")
+    lhs, rhs = text.split("=", 1)
+    parts = lhs.strip().split(".")
+    if len(parts) != 2 or not all(parts):
+        raise ConfigError(f"override {text!r}: expected section.key=value")
+    try:
+        value = yaml.safe_load(rhs) if rhs.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"override {text!r}: value is not valid YAML ({exc})") from exc
+    return parts[0], parts[1], value
+
+
+def load_config(path: str | os.PathLike | None = None,
+                overrides: Sequence[str] = ()) -> Config:
+    """Defaults, then the YAML file at ``path`` (if any), then ``section.key=value`` overrides."""
+    cfg = Config()
+    _check_semantics(cfg, "defaults")
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"config file {p}: not found")
+        try:
+            data = yaml.safe_load(p.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"config file {p}: invalid YAML ({exc})") from exc
+        cfg = _apply(cfg, data, f"config file {p}")
+    for text in overrides:
+        sec, key, value = parse_override(text)
+        cfg = _apply(cfg, {sec: {key: value}}, f"override {text!r}")
+    return cfg
+
+
+def to_dict(cfg: Config) -> dict[str, dict[str, Any]]:
+    """Plain nested dict (tuples as lists, inf as the string 'inf') for YAML/JSON."""
+    def plain(v):
+        if isinstance(v, tuple):
+            return [plain(x) for x in v]
+        if isinstance(v, float) and v == float("inf"):
+            return "inf"
+        return v
+    return {s.name: {k: plain(v) for k, v in dataclasses.asdict(getattr(cfg, s.name)).items()}
+            for s in dataclasses.fields(cfg)}
+
+
+def save_config(cfg: Config, path: str | os.PathLike) -> None:
+    """Write the effective config as YAML (atomically: temp file + rename)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    os.replace(tmp, p)

@@ -1,0 +1,224 @@
+"""MjSpec scene builders: the optimisation scene (PROTOCOL §3) and the evaluation scene (§5).
+
+Both scenes hold one hand (its MJCF, visual-only geoms stripped, a free joint on the root body
+held by a weld to a mocap body, one position actuator per spec joint) and one object made of
+convex pieces, in the object frame (= world frame; the object sits at the origin).
+
+- Optimisation scene: gravity off, pyramidal cones, condim 1, object static; only hand-object
+  pairs collide (hand geoms contype=1/conaffinity=0, object pieces contype=0/conaffinity=1),
+  so MJX spends nothing on hand self-collision (checked exactly on the CPU instead). The object
+  pieces are capped at a small hull budget for MJX.
+- Evaluation scene: elliptic cones, noslip, condim 4 with configured friction, the object on a
+  free joint with mass ``SceneConfig.object_mass``; hand-hand and hand-object pairs collide.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from mjx_graspadmm.assets.hands import HandAsset
+from mjx_graspadmm.config import SceneConfig
+
+MOCAP_BODY = "hand_mocap"
+OBJECT_BODY = "object"
+ROOT_JOINT = "hand_root"
+OBJECT_JOINT = "object_root"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scene:
+    """A compiled scene and the indices later stages need.
+
+    Attributes:
+      model: the compiled MjModel.
+      root_qpos_adr: qpos address of the hand's free joint (7 values: xyz, wxyz).
+      joint_qpos_adr: (nj,) qpos addresses of the hand joints, spec order.
+      joint_dof_adr: (nj,) dof addresses of the hand joints.
+      actuator_ids: (nj,) position actuator of each hand joint.
+      mocap_id: mocap index of the weld target of the hand root.
+      object_body: body id of the object.
+      hand_geoms: (G_h,) collision geoms of the hand.
+      object_geoms: (P,) geoms of the object pieces.
+      hand_body_ids: body name -> id for the hand's bodies.
+      object_qpos_adr: qpos address of the object's free joint (evaluation scene), else -1.
+    """
+
+    model: mujoco.MjModel
+    root_qpos_adr: int
+    joint_qpos_adr: np.ndarray
+    joint_dof_adr: np.ndarray
+    actuator_ids: np.ndarray
+    mocap_id: int
+    object_body: int
+    hand_geoms: np.ndarray
+    object_geoms: np.ndarray
+    hand_body_ids: dict
+    object_qpos_adr: int = -1
+
+    def qpos_for(self, root_pos: np.ndarray, root_quat: np.ndarray,
+                 joints: np.ndarray) -> np.ndarray:
+        """A full qpos (hand pose in the object frame; object, if free, at the origin)."""
+        q = self.model.qpos0.copy()
+        q[self.root_qpos_adr:self.root_qpos_adr + 3] = root_pos
+        q[self.root_qpos_adr + 3:self.root_qpos_adr + 7] = root_quat
+        q[self.joint_qpos_adr] = joints
+        return q
+
+
+def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None) -> mujoco.MjSpec:
+    """The hand's MjSpec with visual geoms removed, a free root joint and fresh actuators."""
+    spec = mujoco.MjSpec.from_file(str(hand.mjcf_path))
+    # Freeze every body's inertia as compiled from the full model: many hands (the Menagerie
+    # ones) take their mass from the visual meshes removed below.
+    full = spec.compile()
+    for b in range(1, full.nbody):
+        body = spec.body(full.body(b).name)
+        body.explicitinertial = True
+        body.mass = float(full.body_mass[b])
+        body.ipos = full.body_ipos[b].copy()
+        body.iquat = full.body_iquat[b].copy()
+        body.inertia = full.body_inertia[b].copy()
+    for geom in list(spec.geoms):
+        if geom.contype == 0 and geom.conaffinity == 0:
+            spec.delete(geom)
+    for mesh in list(spec.meshes):
+        if not any(g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname == mesh.name
+                   for g in spec.geoms):
+            spec.delete(mesh)
+    for act in list(spec.actuators):
+        spec.delete(act)
+    for key in list(spec.keys):
+        spec.delete(key)
+    for tendon in list(spec.tendons):  # coupled joints are handled by the spec joint list
+        spec.delete(tendon)
+    for sensor in list(spec.sensors):
+        spec.delete(sensor)
+    root = spec.body(hand.root_body)
+    root.add_freejoint(name=ROOT_JOINT)
+    for jname, (lo, hi) in zip(hand.joint_names, hand.joint_ranges):
+        joint = spec.joint(jname)
+        if joint_margin is not None:
+            joint.margin = joint_margin
+        act = spec.add_actuator(name=f"act_{jname}", target=jname,
+                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=kp)
+        act.ctrlrange = [lo, hi]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    mocap = spec.worldbody.add_body(name=MOCAP_BODY, mocap=True)
+    mocap.pos = root.pos
+    mocap.quat = root.quat
+    return spec
+
+
+def _add_weld(spec: mujoco.MjSpec, hand: HandAsset, torquescale: float,
+              solimp: Sequence[float] | None = None) -> None:
+    eq = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1=MOCAP_BODY, name2=hand.root_body,
+                           objtype=mujoco.mjtObj.mjOBJ_BODY)
+    # anchor (3), relative pose pos (3) + quat (4) = identity, torquescale, unused, so the root tracks the mocap frame.
+    eq.data = np.array([0, 0, 0, 0, 0, 0, 1, 0, 0, 0, torquescale, 0], dtype=np.float64)
+    if solimp is not None:
+        eq.solimp = list(solimp)
+
+
+def _add_object_pieces(spec: mujoco.MjSpec, body: mujoco.MjsBody, pieces: Sequence[np.ndarray],
+                       max_hull_vertices: int, **geom_kwargs) -> None:
+    if not pieces:
+        raise ValueError("object has no convex pieces")
+    for i, verts in enumerate(pieces):
+        verts = np.asarray(verts, dtype=np.float64)
+        if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 4:
+            raise ValueError(f"object piece {i}: expected (V >= 4, 3) vertices, got {verts.shape}")
+        if not np.all(np.isfinite(verts)):
+            raise ValueError(f"object piece {i}: non-finite vertices")
+        mesh = spec.add_mesh(name=f"object_piece_{i}", uservert=verts.ravel().tolist())
+        mesh.maxhullvert = max_hull_vertices
+        body.add_geom(name=f"object_piece_{i}", type=mujoco.mjtGeom.mjGEOM_MESH,
+                      meshname=f"object_piece_{i}", **geom_kwargs)
+
+
+def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
+    model = spec.compile()
+    root_j = model.joint(ROOT_JOINT)
+    jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.joint_names])
+    jd = np.array([model.jnt_dofadr[model.joint(j).id] for j in hand.joint_names])
+    acts = np.array([model.actuator(f"act_{j}").id for j in hand.joint_names])
+    obj = model.body(OBJECT_BODY).id
+    hand_ids = {b: model.body(b).id for b in hand.body_names}
+    hand_set = set(hand_ids.values())
+    hand_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in hand_set])
+    obj_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == obj])
+    obj_qadr = -1
+    if model.body_jntnum[obj] > 0:
+        obj_qadr = int(model.jnt_qposadr[model.body_jntadr[obj]])
+    return Scene(model=model, root_qpos_adr=int(model.jnt_qposadr[root_j.id]),
+                 joint_qpos_adr=jq, joint_dof_adr=jd, actuator_ids=acts,
+                 mocap_id=int(model.body_mocapid[model.body(MOCAP_BODY).id]), object_body=obj,
+                 hand_geoms=hand_geoms, object_geoms=obj_geoms, hand_body_ids=hand_ids,
+                 object_qpos_adr=obj_qadr)
+
+
+def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg: SceneConfig,
+                             max_hull_vertices: int = 32) -> Scene:
+    """PROTOCOL §3 scene; ``pieces`` are convex-piece vertices (metres, object frame)."""
+    spec = _hand_spec(hand, kp=cfg.opt_kp, joint_margin=cfg.joint_margin)
+    spec.modelname = f"opt_{hand.name}"
+    opt = spec.option
+    opt.timestep = cfg.opt_timestep
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    opt.gravity = [0.0, 0.0, 0.0]
+    opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity, geom.condim = 1, 0, 1
+        geom.solref = list(cfg.hand_solref)
+        geom.solimp = list(cfg.hand_solimp)
+        geom.margin = 0.0
+        geom.gap = 0.0
+    _add_weld(spec, hand, cfg.opt_weld_torquescale)
+    body = spec.worldbody.add_body(name=OBJECT_BODY)
+    _add_object_pieces(spec, body, pieces, max_hull_vertices, contype=0, conaffinity=1, condim=1)
+    spec.add_numeric(name="max_geom_pairs", data=[float(cfg.mjx_max_geom_pairs)])
+    spec.add_numeric(name="max_contact_points", data=[float(cfg.mjx_max_contact_points)])
+    return _finish(spec, hand)
+
+
+def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: np.ndarray,
+                           cfg: SceneConfig, max_hull_vertices: int = 64,
+                           friction: float | None = None,
+                           torsional_friction: float | None = None) -> Scene:
+    """PROTOCOL §5 scene: object on a free joint with mass ``cfg.object_mass`` at ``com``."""
+    mu = cfg.friction if friction is None else friction
+    mu_t = cfg.torsional_friction if torsional_friction is None else torsional_friction
+    spec = _hand_spec(hand, kp=cfg.eval_kp, joint_margin=None)
+    spec.modelname = f"eval_{hand.name}"
+    opt = spec.option
+    opt.timestep = cfg.eval_timestep
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    opt.gravity = [0.0, 0.0, 0.0]
+    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    opt.noslip_iterations = cfg.eval_noslip_iterations
+    opt.impratio = cfg.eval_impratio
+    friction3 = [mu, mu_t, 1e-4]
+    for geom in spec.geoms:
+        geom.condim = 4
+        geom.friction = friction3
+        geom.margin = 0.0
+    _add_weld(spec, hand, 1.0, solimp=cfg.eval_weld_solimp)
+    body = spec.worldbody.add_body(name=OBJECT_BODY)
+    body.add_freejoint(name=OBJECT_JOINT)
+    _add_object_pieces(spec, body, pieces, max_hull_vertices, contype=1, conaffinity=1,
+                       condim=4, friction=friction3, density=1000.0)
+    # Inertia of the pieces at uniform density, rescaled to cfg.object_mass; the centre of mass
+    # is the surface mesh's volume centroid (``com``), which the pieces only approximate.
+    probe = spec.compile()
+    bid = probe.body(OBJECT_BODY).id
+    scale = cfg.object_mass / probe.body_mass[bid]
+    body.explicitinertial = True
+    body.mass = cfg.object_mass
+    body.ipos = np.asarray(com, dtype=np.float64)
+    body.iquat = probe.body_iquat[bid].copy()
+    body.inertia = probe.body_inertia[bid] * scale
+    return _finish(spec, hand)

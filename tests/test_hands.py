@@ -1,0 +1,125 @@
+"""The built-in Allegro hand against the MuJoCo Menagerie reference, and spec checking."""
+
+from __future__ import annotations
+
+import shutil
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from mjx_graspadmm.assets.hands import HANDS_DIR, HandError, load_hand
+
+MENAGERIE_ALLEGRO = "hands/wonik_allegro/right_hand.xml"
+
+
+@pytest.fixture(scope="module")
+def allegro():
+    return load_hand("allegro_right")
+
+
+def test_builtin_allegro_spec(allegro):
+    assert allegro.num_joints == 16
+    assert set(allegro.groups) == {"ff", "mf", "rf", "th", "palm"}
+    # Contact candidates on tips, phalanges and palm: fingertip and power grasps expressible.
+    bodies = set(allegro.candidate_bodies)
+    for finger in ("ff", "mf", "rf", "th"):
+        assert {f"{finger}_tip", f"{finger}_proximal", f"{finger}_medial"} <= bodies
+    assert "palm" in bodies
+    assert np.allclose(np.linalg.norm(allegro.candidate_normals, axis=1), 1.0, atol=1e-6)
+
+
+def test_primitive_collision_geometry_only(allegro):
+    m = allegro.model()
+    types = {mujoco.mjtGeom(t).name for t in m.geom_type}
+    assert types <= {"mjGEOM_CAPSULE", "mjGEOM_BOX"} and m.nmesh == 0
+    finger_geoms = [m.geom(g).name for g in range(m.ngeom) if m.geom(g).name != "palm"]
+    assert all(m.geom(n).type == mujoco.mjtGeom.mjGEOM_CAPSULE for n in finger_geoms)
+    assert 0.5 < m.body_mass.sum() < 0.8  # kg; the real hand's links weigh ~0.64 kg
+    assert np.all(m.body_inertia[1:] > 0)
+
+
+def test_forward_kinematics_match_menagerie_within_1mm(allegro, shared_data):
+    """200 random joint configurations: every link frame and fingertip within 1 mm."""
+    ours = allegro.model()
+    ref = mujoco.MjModel.from_xml_path(str(shared_data / MENAGERIE_ALLEGRO))
+    assert [ours.joint(j).name for j in range(ours.njnt)] == \
+        [ref.joint(j).name for j in range(ref.njnt)]
+    np.testing.assert_allclose(ours.jnt_range, ref.jnt_range)
+    np.testing.assert_allclose(ours.jnt_axis, ref.jnt_axis)
+    d, dr = mujoco.MjData(ours), mujoco.MjData(ref)
+    names = [ours.body(b).name for b in range(1, ours.nbody)]
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(200):
+        q = rng.uniform(ours.jnt_range[:, 0], ours.jnt_range[:, 1])
+        d.qpos[:] = q
+        dr.qpos[:] = q
+        mujoco.mj_kinematics(ours, d)
+        mujoco.mj_kinematics(ref, dr)
+        for n in names:
+            worst = max(worst, np.linalg.norm(d.body(n).xpos - dr.body(n).xpos))
+            # orientation of each frame too (rotation matrices agree)
+            assert np.abs(d.body(n).xmat - dr.body(n).xmat).max() < 1e-6
+    assert worst < 1e-3
+
+
+def _menagerie_spec(tmp_path, shared_data, **changes):
+    """A user spec for the Menagerie Allegro itself: its own (box) collision geoms."""
+    spec = yaml.safe_load((HANDS_DIR / "allegro_right.yaml").read_text())
+    spec["mjcf"] = str(shared_data / MENAGERIE_ALLEGRO)
+    # Menagerie finger boxes are 9.8 mm thick on the palmar side (ours: 12 mm capsules).
+    for c in spec["contact_candidates"].values():
+        if not c["body"].endswith("_tip") and c["body"] != "palm":
+            c["point"][0] = 0.0098
+    spec.update(changes)
+    path = tmp_path / "menagerie_allegro.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def test_user_hand_menagerie_allegro_loads_and_builds_scenes(tmp_path, shared_data):
+    from mjx_graspadmm.config import SceneConfig
+    from mjx_graspadmm.scene import build_evaluation_scene, build_optimisation_scene
+
+    hand = load_hand(spec=_menagerie_spec(tmp_path, shared_data))
+    assert hand.num_joints == 16 and len(hand.candidate_names) == 26
+    box = np.array([[x, y, z] for x in (-.03, .03) for y in (-.03, .03) for z in (-.03, .03)])
+    opt = build_optimisation_scene(hand, [box], SceneConfig())
+    # Visual meshes are stripped: only the Menagerie's collision boxes/capsules remain.
+    assert opt.model.ngeom == len(opt.hand_geoms) + 1
+    assert opt.model.nmesh == 1  # the object piece
+    ev = build_evaluation_scene(hand, [box], np.zeros(3), SceneConfig())
+    assert ev.model.nu == 16
+
+
+def test_spec_errors_name_the_problem(tmp_path, shared_data):
+    def write(**changes):
+        return _menagerie_spec(tmp_path, shared_data, **changes)
+
+    spec = yaml.safe_load(write().read_text())
+    with pytest.raises(HandError, match="joint 'ffj9'"):
+        load_hand(spec=write(joints=spec["joints"][:-1] + ["ffj9"]))
+    with pytest.raises(HandError, match="joint-count mismatch"):
+        load_hand(spec=write(joints=spec["joints"][:-1]))
+    with pytest.raises(HandError, match="unknown body 'ff_nail'"):
+        load_hand(spec=write(groups={"ff": ["ff_nail"]}))
+    bad = dict(spec["contact_candidates"])
+    bad["ff_tip_pad"] = {"body": "ff_tip", "point": [0.03, 0, 0.019], "normal": [1, 0, 0]}
+    with pytest.raises(HandError, match=r"ff_tip_pad.*mm from the collision geometry"):
+        load_hand(spec=write(contact_candidates=bad))
+    with pytest.raises(HandError, match="root_body 'wrist'"):
+        load_hand(spec=write(root_body="wrist"))
+    with pytest.raises(HandError, match="file not found"):
+        load_hand(spec=write(mjcf=str(tmp_path / "nope.xml")))
+    with pytest.raises(HandError, match="not a built-in hand"):
+        load_hand("shadow_left_missing")
+
+
+def test_builtin_hand_copied_elsewhere_still_loads(tmp_path):
+    """A user can copy the built-in hand files and point to them: no code path is special."""
+    for f in ("allegro_right.xml", "allegro_right.yaml"):
+        shutil.copy(HANDS_DIR / f, tmp_path / f)
+    hand = load_hand(f"{tmp_path / 'allegro_right.xml'}:{tmp_path / 'allegro_right.yaml'}")
+    assert hand.mjcf_path == (tmp_path / "allegro_right.xml").resolve()

@@ -1,0 +1,116 @@
+"""Scene builders: PROTOCOL §3 optimisation scene (also through MJX) and §5 evaluation scene."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mjx_graspadmm.assets.hands import load_hand
+from mjx_graspadmm.config import SceneConfig
+from mjx_graspadmm.scene import build_evaluation_scene, build_optimisation_scene
+
+CUBE = np.array([[x, y, z] for x in (-.03, .03) for y in (-.03, .03) for z in (-.03, .03)])
+# Two pieces: a 6 cm cube with a 2 cm-wide post on top (a non-convex union).
+PIECES = [CUBE, CUBE * [1 / 3, 1 / 3, 1] + [0, 0, 0.05]]
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("allegro_right")
+
+
+@pytest.fixture(scope="module")
+def opt_scene(hand):
+    return build_optimisation_scene(hand, PIECES, SceneConfig())
+
+
+def test_optimisation_scene_follows_protocol(opt_scene):
+    m = opt_scene.model
+    assert m.opt.timestep == 0.002 and np.all(m.opt.gravity == 0)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert np.all(m.geom_condim == 1)
+    hg, og = opt_scene.hand_geoms, opt_scene.object_geoms
+    assert len(og) == 2 and len(hg) == 21
+    # Only hand-object pairs can collide.
+    assert np.all(m.geom_contype[hg] == 1) and np.all(m.geom_conaffinity[hg] == 0)
+    assert np.all(m.geom_contype[og] == 0) and np.all(m.geom_conaffinity[og] == 1)
+    assert np.allclose(m.geom_solref[hg], [0.005, 1.0])
+    assert np.allclose(m.geom_solimp[hg], [0.9, 0.99, 0.001, 0.5, 2.0])
+    assert np.allclose(m.jnt_margin[1:], 0.1)  # every hand joint; the free root has none
+    assert np.allclose(m.actuator_gainprm[:, 0], 5.0) and m.nu == 16
+    assert m.eq_type[0] == mujoco.mjtEq.mjEQ_WELD and m.eq_data[0, 10] == 10.0
+    assert m.body_jntnum[opt_scene.object_body] == 0  # object fixed
+    assert list(m.numeric_data) == [2.0, 16.0]
+
+
+def test_evaluation_scene_follows_protocol(hand):
+    ev = build_evaluation_scene(hand, PIECES, np.array([0, 0, 0.004]), SceneConfig())
+    m = ev.model
+    assert m.opt.timestep == 0.004 and np.all(m.opt.gravity == 0)
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert m.opt.noslip_iterations == 2 and m.opt.impratio == 10
+    assert np.all(m.geom_condim == 4)
+    assert np.allclose(m.geom_friction[:, :2], [0.6, 0.02])
+    assert abs(m.body_mass[ev.object_body] - 0.1) < 1e-9
+    assert np.allclose(m.body_ipos[ev.object_body], [0, 0, 0.004])
+    assert m.jnt_type[m.body_jntadr[ev.object_body]] == mujoco.mjtJoint.mjJNT_FREE
+    assert np.allclose(m.eq_solimp[0], [0.9, 0.95, 0.001, 0.5, 2.0])
+    low = build_evaluation_scene(hand, PIECES, np.zeros(3), SceneConfig(), friction=0.1,
+                                 torsional_friction=0.0)
+    assert np.allclose(low.model.geom_friction[:, :2], [0.1, 0.0])
+
+
+def _grasp_start(scene):
+    # Palm 2 cm beside the cube's +x face, palm normal (local +x) facing the cube (-x world).
+    rot = np.array([[-1, 0, 0], [0, -1, 0], [0, 0, 1.0]])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.ravel())
+    return scene.qpos_for(np.array([0.0611 + 0.02, 0, 0.03]), quat, np.zeros(16))
+
+
+def test_weld_holds_root_and_fingers_touch_on_cpu(opt_scene):
+    m = opt_scene.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = _grasp_start(opt_scene)
+    mujoco.mj_forward(m, d)
+    d.mocap_pos[0] = d.xpos[1]
+    d.mocap_quat[0] = d.xquat[1]
+    d.ctrl[:] = [0, 1.2, 1.0, 0.8] * 3 + [1.0, 0.5, 0.5, 0.5]  # close the hand on the cube
+    mujoco.mj_step(m, d, 500)
+    assert np.linalg.norm(d.xpos[1] - d.mocap_pos[0]) < 0.01  # loose weld: within 1 cm
+    assert d.ncon > 0 and np.all(np.isfinite(d.qpos))
+
+
+def test_batched_mjx_step_under_jit_no_nan(opt_scene):
+    mx = mjx.put_model(opt_scene.model)
+    q0 = _grasp_start(opt_scene)
+    batch = 4
+    rng = np.random.default_rng(0)
+    qpos = np.tile(q0, (batch, 1))
+    qpos[:, opt_scene.joint_qpos_adr] = rng.uniform(0.0, 0.8, (batch, 16))
+    ctrl = np.tile([0, 1.2, 1.0, 0.8] * 3 + [1.0, 0.5, 0.5, 0.5], (batch, 1))
+
+    @jax.jit
+    def rollout(qpos, ctrl):
+        def one(q, u):
+            d = mjx.make_data(mx).replace(qpos=q, ctrl=u)
+            d = mjx.forward(mx, d)
+            d = d.replace(mocap_pos=d.xpos[1][None], mocap_quat=d.xquat[1][None])
+
+            def body(d, _):
+                return mjx.step(mx, d), None
+
+            d, _ = jax.lax.scan(body, d, None, length=50)
+            return d.qpos, d.qvel, jnp.min(d._impl.contact.dist)
+        return jax.vmap(one)(qpos, ctrl)
+
+    q, v, dmin = rollout(jnp.asarray(qpos), jnp.asarray(ctrl))
+    assert bool(jnp.all(jnp.isfinite(q))) and bool(jnp.all(jnp.isfinite(v)))
+    # Fingers moved toward their targets (joint 1 of each finger target 1.2 rad).
+    assert float(jnp.mean(q[:, opt_scene.joint_qpos_adr[1]])) > float(np.mean(qpos[:, 8]))
+    assert bool(jnp.all(dmin < 0.05))  # contacts are being found between hand and object
