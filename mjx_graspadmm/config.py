@@ -39,9 +39,12 @@ class ObjectConfig:
     # Surface triangles F of the padded mesh tensor (meshes are simplified to fit).
     max_faces: int = 2048
     # Voxel grid cells per axis for the closest-point acceleration structure.
-    grid_resolution: int = 8
+    grid_resolution: int = 24
     # Candidate triangles per voxel cell (padded).
-    max_faces_per_cell: int = 128
+    max_faces_per_cell: int = 256
+    # Grid margin around the bounding box (normalised units; 0.3 = 3 cm at size 0.1 m):
+    # closest-point queries within this distance of the surface are certified exact.
+    grid_margin: float = 0.3
     # CoACD concavity threshold for objects without their own convex pieces.
     coacd_threshold: float = 0.05
     # Preprocessing cache folder ("" = ~/.cache/mjx_graspadmm).
@@ -58,12 +61,18 @@ class QualityConfig:
     loop_mu: float = 0.1
     loop_mu_t: float = 0.0
     loop_lb: float = 0.01
-    loop_iterations: int = 30
+    # Total FISTA iterations per in-loop call (warm-started from the previous ADMM iteration).
+    loop_iterations: int = 50
+    # Of which the first run on the torque-reweighted objective (a better-conditioned warm-up;
+    # same minimisers when e* = 0); 0 keeps a warm start on the exact objective throughout.
+    loop_warmup_iterations: int = 0
     # In the post-filter.
     filter_mu: float = 0.6
     filter_mu_t: float = 0.0
     filter_lb: float = 0.0
-    filter_iterations: int = 300
+    # Post-filter: cold start, warm-up on the reweighted objective then the exact objective.
+    filter_iterations: int = 1500
+    filter_warmup_iterations: int = 500
     filter_threshold: float = 1e-3
 
 
@@ -102,10 +111,12 @@ class InitConfig:
     align_steps: int = 100
     align_lr: float = 1e-2
     attempts: int = 100
-    max_alignment_distance: float = 0.01
+    max_alignment_distance: float = 0.005
     max_normal_misalignment: float = 0.5
     max_penetration: float = 0.005
     qp_threshold: float = 1.0
+    # Projected-gradient iterations of the (loose) QP screen at initialisation.
+    qp_iterations: int = 100
 
 
 @dataclass(frozen=True)
@@ -145,6 +156,25 @@ class ValidateConfig:
     pregrasp_steps: int = 20
     pregrasp_waypoints: int = 10
     workers: int = 0  # 0 = all cores
+    # Post-filter tolerances. Hand-object and hand-hand penetration deeper than this (m) is
+    # rejected (PROTOCOL says >= 0; 0.1 mm absorbs collision-solver noise, reported as PD 0.0).
+    penetration_tolerance: float = 1e-4
+    # Joint angles may exceed their limits by this much (rad) before the grasp is rejected.
+    joint_limit_tolerance: float = 1e-3
+    # MuJoCo steps per margin increment while inflating the object for the pregrasp.
+    pregrasp_substeps: int = 10
+    # MuJoCo steps per waypoint while driving pregrasp -> grasp -> squeeze (peers: 10 x 10).
+    approach_steps: int = 10
+    approach_waypoints: int = 10
+    # Disturbance: steps between displacement checks (early exit), as the peers (50 x 0.004 s).
+    check_every: int = 50
+    # Clarabel re-checks JAX QP values within [threshold / band, threshold * band].
+    borderline_band: float = 3.0
+    # Contacts (padded) fed to the QP; the nearest ones are kept when a grasp has more.
+    max_qp_contacts: int = 24
+    # External grasps (peer files): only penetration deeper than this (m) is rejected before
+    # the disturbance test, as DexGraspBench's "severe penetration" check.
+    external_max_penetration: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -201,7 +231,7 @@ def _check_semantics(cfg: Config, source: str) -> None:
 _POSITIVE_INTS = {
     "num_pieces", "gpu_max_hull_vertices", "cpu_max_hull_vertices", "max_faces", "grid_resolution",
     "max_faces_per_cell", "loop_iterations", "filter_iterations", "surface_points", "rotations",
-    "hypotheses", "align_steps", "attempts", "iterations", "substeps", "batch_size",
+    "hypotheses", "align_steps", "qp_iterations", "attempts", "iterations", "substeps", "batch_size",
     "baseline_iterations", "pregrasp_steps", "pregrasp_waypoints",
 }
 

@@ -1,0 +1,319 @@
+"""Dexonomy-style sampling-based initialisation, batched and jitted (paper §III-A).
+
+Per object-size:
+
+1. hypotheses = evenly sampled surface points (inward normals) x in-plane rotations, each with a
+   random template and a random anchor contact of that template;
+2. place the hand so the anchor contact sits on the surface point with its outward hand normal
+   along the inward object normal (opposed normals), rotated about that normal by the in-plane
+   angle;
+3. with the joints fixed at the template pose, optimise the hand's rigid transform in the object
+   frame (equivalently the object's) with Adam so every template contact reaches its closest
+   surface point: loss ``1000 |dp / size|^2 + |dn|^2`` summed over contacts (normalised units);
+4. filters in order: pose sanity (finite), alignment (mean contact distance, mean normal
+   misalignment), approximate hand-object penetration (spheres covering the hand's collision
+   geoms against the object's signed distance), QP metric (filter friction, loose threshold);
+5. farthest-point selection of ``attempts`` candidates among those passing; when too few pass,
+   the best rejected ones (lowest alignment loss) fill the remaining slots, as Dexonomy does, and
+   are flagged ``valid = False``.
+
+Template contact points and the hand's covering spheres are fixed in the hand-root frame at the
+template pose, so they are computed once on the CPU (MuJoCo forward kinematics) and the whole
+stage is one jitted function of array inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import trimesh
+
+from mjx_graspadmm import geometry, quality
+from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
+from mjx_graspadmm.assets.templates import TemplateSet
+from mjx_graspadmm.config import InitConfig, QualityConfig
+
+
+@partial(jax.tree_util.register_dataclass,
+         data_fields=["points", "normals", "body_index", "mask", "spheres", "sphere_radius",
+                      "joints"], meta_fields=[])
+@dataclasses.dataclass(frozen=True)
+class TemplateFrames:
+    """Template geometry in the hand-root frame at each template's joint pose.
+
+    points, normals (T, m, 3): contact points / outward normals; body_index, mask (T, m);
+    spheres (T, S, 3): centres of spheres covering the hand's collision geoms; sphere_radius (S,);
+    joints (T, nj).
+    """
+
+    points: jax.Array
+    normals: jax.Array
+    body_index: jax.Array
+    mask: jax.Array
+    spheres: jax.Array
+    sphere_radius: jax.Array
+    joints: jax.Array
+
+
+@partial(jax.tree_util.register_dataclass,
+         data_fields=["root_pos", "root_quat", "joints", "body_index", "hand_points",
+                      "object_points", "object_normals", "mask", "template", "valid",
+                      "contact_distance", "align_distance", "penetration", "metric"],
+         meta_fields=[])
+@dataclasses.dataclass(frozen=True)
+class Candidates:
+    """Initial grasp candidates (N per object-size), all in the object frame.
+
+    root_pos (N, 3), root_quat (N, 4) wxyz: hand root pose; joints (N, nj);
+    body_index (N, m): index into ``hand.body_names`` of each contact's link;
+    hand_points (N, m, 3): contact points in their link frame;
+    object_points, object_normals (N, m, 3): closest surface points / inward normals (targets);
+    mask (N, m): real contacts; template (N,): template index;
+    valid (N,): passed every filter; contact_distance (N, m): each contact's distance to the
+    surface (m, 0 if padded); align_distance (N,): mean contact distance (m);
+    penetration (N,): approximate deepest penetration (m); metric (N,): QP metric e.
+    """
+
+    root_pos: jax.Array
+    root_quat: jax.Array
+    joints: jax.Array
+    body_index: jax.Array
+    hand_points: jax.Array
+    object_points: jax.Array
+    object_normals: jax.Array
+    mask: jax.Array
+    template: jax.Array
+    valid: jax.Array
+    contact_distance: jax.Array
+    align_distance: jax.Array
+    penetration: jax.Array
+    metric: jax.Array
+
+
+def _geom_spheres(model: mujoco.MjModel, g: int, spacing: float):
+    """Spheres (geom frame centres, radii) covering one primitive geom."""
+    t, s = model.geom_type[g], model.geom_size[g]
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return np.zeros((1, 3)), np.array([s[0]])
+    if t in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+        n = max(2, int(np.ceil(2 * s[1] / spacing)) + 1)
+        z = np.linspace(-s[1], s[1], n)
+        return np.stack([np.zeros(n), np.zeros(n), z], 1), np.full(n, s[0])
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        r = s[:3].min()
+        axes = [np.linspace(-(h - r), h - r, max(1, int(np.ceil(2 * (h - r) / spacing)) + 1))
+                for h in s[:3]]
+        c = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        return c, np.full(len(c), r)
+    # meshes and others: one sphere on the bounding radius would be far too coarse; skip.
+    return np.zeros((0, 3)), np.zeros(0)
+
+
+def template_frames(hand: HandAsset, templates: TemplateSet,
+                    sphere_spacing: float = 0.008) -> TemplateFrames:
+    """Contact points and covering spheres in the hand-root frame at each template pose."""
+    model = hand.model()
+    data = mujoco.MjData(model)
+    root = model.body(hand.root_body).id
+    per_geom = [(g, *_geom_spheres(model, g, sphere_spacing)) for g in range(model.ngeom)
+                if is_collision_geom(model, g)]
+    radius = np.concatenate([r for _, _, r in per_geom])
+    T, m = templates.mask.shape
+    pts = np.zeros((T, m, 3))
+    nrm = np.zeros((T, m, 3))
+    spheres = np.zeros((T, len(radius), 3))
+    for i in range(T):
+        data.qpos[:] = 0
+        for j, name in enumerate(hand.joint_names):
+            data.qpos[model.jnt_qposadr[model.joint(name).id]] = templates.joints[i, j]
+        mujoco.mj_kinematics(model, data)
+        R0, p0 = data.xmat[root].reshape(3, 3), data.xpos[root]
+        for k in range(m):
+            if not templates.mask[i, k]:
+                continue
+            b = model.body(hand.body_names[templates.body_index[i, k]]).id
+            R = data.xmat[b].reshape(3, 3)
+            pts[i, k] = R0.T @ (data.xpos[b] + R @ templates.points[i, k] - p0)
+            nrm[i, k] = R0.T @ R @ templates.normals[i, k]
+        out = []
+        for g, c, _ in per_geom:
+            Rg = data.geom_xmat[g].reshape(3, 3)
+            out.append((c @ Rg.T + data.geom_xpos[g] - p0) @ R0)
+        spheres[i] = np.concatenate(out)
+    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    return TemplateFrames(points=f32(pts), normals=f32(nrm),
+                          body_index=jnp.asarray(templates.body_index),
+                          mask=jnp.asarray(templates.mask), spheres=f32(spheres),
+                          sphere_radius=f32(radius), joints=f32(templates.joints))
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int):
+    """Evenly spread surface points with inward normals (count, 3) each (metres)."""
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    pts, face_idx = trimesh.sample.sample_surface_even(mesh, count, seed=seed)
+    if len(pts) < count:  # even sampling may return fewer; top up uniformly
+        extra, extra_idx = trimesh.sample.sample_surface(mesh, count - len(pts), seed=seed + 1)
+        pts, face_idx = np.concatenate([pts, extra]), np.concatenate([face_idx, extra_idx])
+    normals = -mesh.face_normals[face_idx]
+    return jnp.asarray(pts, jnp.float32), jnp.asarray(normals, jnp.float32)
+
+
+def _rotation_between(a, b):
+    """Rotation matrix taking unit vector a to unit vector b (robust near ±a)."""
+    v = jnp.cross(a, b)
+    c = jnp.dot(a, b)
+    # For a ≈ -b rotate by pi about any axis orthogonal to a.
+    helper = jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0, 0]), jnp.array([0, 1.0, 0]))
+    axis_pi = geometry.safe_normalize(jnp.cross(a, helper))
+    K = jnp.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    R = jnp.eye(3) + K + K @ K / (1 + jnp.maximum(c, -1 + 1e-6))
+    R_pi = 2 * jnp.outer(axis_pi, axis_pi) - jnp.eye(3)
+    return jnp.where(c < -0.9999, R_pi, R)
+
+
+def _axis_angle(w):
+    """Rotation matrix of an axis-angle vector (differentiable at 0)."""
+    theta2 = jnp.sum(w * w)
+    theta = jnp.sqrt(theta2 + 1e-20)
+    K = jnp.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    small = theta2 < 1e-8
+    s = jnp.where(small, 1 - theta2 / 6, jnp.sin(theta) / theta)
+    c = jnp.where(small, 0.5 - theta2 / 24, (1 - jnp.cos(theta)) / (theta2 + 1e-20))
+    return jnp.eye(3) + s * K + c * K @ K
+
+
+def _signed_distance(tensors, x):
+    hit = geometry.closest_point(tensors, x)
+    return jnp.where(hit.inside, -hit.distance, hit.distance)
+
+
+def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
+    """Deepest penetration (m, >= 0) of the hand at template ``t`` posed at (R, trans) in the
+    object frame: max over covering spheres of radius minus the centre's signed distance."""
+    centres = frames.spheres[t] @ R.T + trans
+    return jnp.maximum(jnp.max(frames.sphere_radius - _signed_distance(tensors, centres)), 0.0)
+
+
+@partial(jax.jit, static_argnames=("cfg", "qcfg", "num_hypotheses"))
+def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals, center,
+               key, cfg: InitConfig, qcfg: QualityConfig, num_hypotheses: int | None = None):
+    """Candidates for one object-size (see module docstring). ``tensors``: its MeshTensors
+    (scaled); ``surface_points/normals`` (S, 3) from :func:`sample_surface`; ``center`` (3,) the
+    centre of mass (metres)."""
+    H = num_hypotheses or cfg.hypotheses
+    S = surface_points.shape[0]
+    T, m = frames.mask.shape
+    size = tensors.scale
+    k_t, k_a, k_s = jax.random.split(key, 3)
+    # (surface point, rotation) pairs cover S x R evenly; templates and anchors are random.
+    pair = jnp.arange(H) % (S * cfg.rotations)
+    s_idx = jax.random.permutation(k_s, S)[pair // cfg.rotations]
+    angle = 2 * jnp.pi * (pair % cfg.rotations) / cfg.rotations
+    t_idx = jax.random.randint(k_t, (H,), 0, T)
+    counts = jnp.sum(frames.mask, axis=1)
+    a_idx = jnp.floor(jax.random.uniform(k_a, (H,)) * counts[t_idx]).astype(jnp.int32)
+
+    def place(t, a, s, theta):
+        p_a, n_a = frames.points[t, a], frames.normals[t, a]
+        n_s = surface_normals[s]
+        R = _axis_angle(n_s * theta) @ _rotation_between(n_a, n_s)
+        return R, surface_points[s] - R @ p_a
+
+    R0, t0 = jax.vmap(place)(t_idx, a_idx, s_idx, angle)
+
+    def loss_fn(params, t, R_init, t_init):
+        R = _axis_angle(params[:3]) @ R_init
+        trans = t_init + params[3:] * size
+        q = frames.points[t] @ R.T + trans
+        n = frames.normals[t] @ R.T
+        hit = geometry.closest_point(tensors, q)
+        dp = (q - hit.point) / size
+        dn = n - hit.normal
+        per = 1000.0 * jnp.sum(dp * dp, -1) + jnp.sum(dn * dn, -1)
+        return jnp.sum(jnp.where(frames.mask[t], per, 0.0))
+
+    grad_fn = jax.vmap(jax.grad(loss_fn), in_axes=(0, 0, 0, 0))
+    b1, b2, eps = 0.9, 0.999, 1e-8
+
+    def adam(carry, i):
+        params, mom, vel = carry
+        g = grad_fn(params, t_idx, R0, t0)
+        g = jnp.where(jnp.isfinite(g), g, 0.0)
+        mom = b1 * mom + (1 - b1) * g
+        vel = b2 * vel + (1 - b2) * g * g
+        step = i + 1.0
+        mhat = mom / (1 - b1 ** step)
+        vhat = vel / (1 - b2 ** step)
+        return (params - cfg.align_lr * mhat / (jnp.sqrt(vhat) + eps), mom, vel), None
+
+    zeros = jnp.zeros((H, 6), jnp.float32)
+    (params, _, _), _ = jax.lax.scan(adam, (zeros, zeros, zeros),
+                                     jnp.arange(cfg.align_steps, dtype=jnp.float32))
+    R = jax.vmap(_axis_angle)(params[:, :3]) @ R0
+    trans = t0 + params[:, 3:] * size
+
+    def evaluate(R, trans, t):
+        mask = frames.mask[t]
+        q = frames.points[t] @ R.T + trans
+        n = frames.normals[t] @ R.T
+        hit = geometry.closest_point(tensors, q)
+        cnt = jnp.maximum(jnp.sum(mask), 1)
+        dist = jnp.sum(jnp.where(mask, hit.distance, 0.0)) / cnt
+        misalign = jnp.sum(jnp.where(mask, 1.0 - jnp.sum(n * hit.normal, -1), 0.0)) / cnt
+        depth = approximate_penetration(tensors, frames, t, R, trans)
+        # A loose screen (threshold cfg.qp_threshold), so a short cold-start budget suffices.
+        e, _ = quality.metric(hit.point, hit.normal, mask, center, qcfg.filter_mu,
+                              qcfg.filter_mu_t, qcfg.filter_lb, cfg.qp_iterations,
+                              qcfg.num_edges)
+        per_contact = jnp.where(mask, hit.distance, 0.0)
+        return hit.point, hit.normal, per_contact, dist, misalign, depth, e
+
+    obj_p, obj_n, per_contact, dist, misalign, depth, e = jax.vmap(evaluate)(R, trans, t_idx)
+    sane = jnp.all(jnp.isfinite(R), axis=(1, 2)) & jnp.all(jnp.isfinite(trans), axis=1)
+    aligned = (dist <= cfg.max_alignment_distance) & (misalign <= cfg.max_normal_misalignment)
+    free = depth <= cfg.max_penetration
+    stable = e <= cfg.qp_threshold
+    valid = sane & aligned & free & stable
+    loss = jnp.where(sane, dist / size + misalign + depth / size, jnp.inf)
+    loss = jnp.where(jnp.isfinite(loss), loss, jnp.inf)
+
+    # Farthest-point selection over (root position / size, 0.1 * rotation) among valid ones,
+    # then the lowest-loss rejected hypotheses for any remaining slots.
+    feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
+    N = cfg.attempts
+    first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
+
+    def fps(carry, _):
+        mind, chosen_mask, last = carry
+        d = jnp.sum((feat - feat[last]) ** 2, axis=1)
+        mind = jnp.minimum(mind, d)
+        score = jnp.where(valid & ~chosen_mask, mind, -jnp.inf)
+        fallback = jnp.where(~chosen_mask, -loss, -jnp.inf) - 1e30
+        pick = jnp.argmax(jnp.where(jnp.any(valid & ~chosen_mask), score, fallback))
+        return (mind, chosen_mask.at[pick].set(True), pick), pick
+
+    init_mask = jnp.zeros(H, bool).at[first].set(True)
+    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first), None, length=N - 1)
+    sel = jnp.concatenate([first[None], picks])
+
+    quat = geometry.mat_to_quat(R[sel])
+    t_sel = t_idx[sel]
+    return Candidates(
+        root_pos=trans[sel], root_quat=quat, joints=frames.joints[t_sel],
+        body_index=frames.body_index[t_sel],
+        hand_points=jnp.zeros((N, m, 3)),  # filled by with_hand_points (static per template)
+        object_points=obj_p[sel], object_normals=obj_n[sel], mask=frames.mask[t_sel],
+        template=t_sel, valid=valid[sel], contact_distance=per_contact[sel],
+        align_distance=dist[sel], penetration=depth[sel],
+        metric=e[sel])
+
+
+def with_hand_points(cands: Candidates, templates: TemplateSet) -> Candidates:
+    """Fill the link-frame hand contact points from the template set."""
+    return dataclasses.replace(
+        cands, hand_points=jnp.asarray(templates.points, jnp.float32)[cands.template])

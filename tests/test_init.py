@@ -1,0 +1,70 @@
+"""Batched Dexonomy-style initialisation on the built-in objects (one compile shared)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_graspadmm import init
+from mjx_graspadmm.assets.hands import load_hand
+from mjx_graspadmm.assets.procedural import builtin_objects
+from mjx_graspadmm.assets.templates import load_templates, stack_templates
+from mjx_graspadmm.config import InitConfig, QualityConfig
+
+SIZE = 0.1
+CFG = dataclasses.replace(InitConfig(), hypotheses=512, attempts=24, align_steps=100)
+QCFG = QualityConfig()
+
+
+@pytest.fixture(scope="module")
+def setup():
+    hand = load_hand("allegro_right")
+    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    frames = init.template_frames(hand, templates)
+    return hand, templates, frames, {o.name: o.scaled(SIZE) for o in builtin_objects()}
+
+
+def _run(frames, obj, seed):
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, 64, seed)
+    return init.initialise(obj.tensors.to_jax(), frames, sp, sn,
+                           jnp.asarray(obj.center_of_mass, jnp.float32),
+                           jax.random.PRNGKey(seed), CFG, QCFG)
+
+
+def test_alignment_brings_contacts_within_5mm(setup):
+    _, _, frames, objs = setup
+    for name in ("builtin_box", "builtin_sphere", "builtin_mug"):
+        c = _run(frames, objs[name], 0)
+        assert c.root_pos.shape == (24, 3) and c.joints.shape == (24, 16)
+        med = float(np.median(np.asarray(c.contact_distance)[np.asarray(c.mask)]))
+        assert med < 5e-3, (name, med)  # median over all contacts of all candidates
+        assert int(c.valid.sum()) >= 12, name  # at least half pass every filter
+        assert bool(jnp.all(jnp.isfinite(c.root_quat)))
+
+
+def test_same_seed_same_candidates_other_seed_differs(setup):
+    _, _, frames, objs = setup
+    a, b = _run(frames, objs["builtin_box"], 3), _run(frames, objs["builtin_box"], 3)
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    c = _run(frames, objs["builtin_box"], 4)
+    assert not np.allclose(np.asarray(a.root_pos), np.asarray(c.root_pos))
+
+
+def test_hand_inside_object_is_filtered(setup):
+    _, _, frames, objs = setup
+    box = objs["builtin_box"]
+    tensors = box.tensors.to_jax()
+    depth_fn = jax.jit(init.approximate_penetration)
+    # Hand root at the object centre: deep penetration, 4x above the 5 mm filter.
+    inside = float(depth_fn(tensors, frames, 0, jnp.eye(3), jnp.zeros(3)))
+    assert inside > 4 * CFG.max_penetration
+    # The same hand 30 cm away penetrates nothing.
+    assert float(depth_fn(tensors, frames, 0, jnp.eye(3), jnp.array([0.3, 0, 0]))) == 0.0
+    # Every candidate kept as valid satisfies the penetration filter.
+    c = _run(frames, box, 0)
+    assert bool(jnp.all(jnp.where(c.valid, c.penetration <= CFG.max_penetration, True)))
