@@ -1,0 +1,175 @@
+"""Exact CPU validation: post-filters, squeeze/pregrasp and the six-disturbance test (issue 7)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from mjx_graspadmm import grasp_io
+from mjx_graspadmm.assets.hands import load_hand
+from mjx_graspadmm.config import Config
+from mjx_graspadmm.validate import Grasps, Validator, Verdict
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
+GAP = 5e-4  # each fingertip pad starts 0.5 mm from its box face
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("allegro_right")
+
+
+def _pinch(hand):
+    """Index and thumb tip pads facing each other (FK + least squares); returns the joints and
+    the pads' midpoint, unit axis (index -> thumb) and separation in the palm frame."""
+    m = hand.model()
+    d = mujoco.MjData(m)
+    palm = m.body("palm").id
+    jq = [m.jnt_qposadr[m.joint(j).id] for j in hand.joint_names]
+    idx = [0, 1, 2, 3, 12, 13, 14, 15]
+    lo, hi = hand.joint_ranges[idx].T
+
+    def pad(name, q):
+        body, p, n = hand.candidate(name)
+        d.qpos[:] = 0
+        d.qpos[[jq[i] for i in idx]] = q
+        mujoco.mj_kinematics(m, d)
+        b = m.body(body).id
+        R, Rp = d.xmat[b].reshape(3, 3), d.xmat[palm].reshape(3, 3)
+        return Rp.T @ (d.xpos[b] + R @ p - d.xpos[palm]), Rp.T @ R @ n
+
+    def res(x):
+        p1, n1 = pad("ff_tip_pad", x[:8])
+        p2, n2 = pad("th_tip_pad", x[:8])
+        return np.concatenate([n1 + n2, (p2 - p1) - x[8] * n1])
+
+    x0 = np.r_[np.clip([0, 1.61, 0.03, -0.227, 1.396, -0.027, 0.316, -0.162], lo, hi), 0.043]
+    sol = least_squares(res, x0, bounds=(np.r_[lo, 0.02], np.r_[hi, 0.06]))
+    assert np.abs(res(sol.x)).max() < 3e-3  # pads opposed within ~2 mm
+    joints = np.zeros(hand.num_joints)
+    joints[idx] = sol.x[:8]
+    p1, _ = pad("ff_tip_pad", sol.x[:8])
+    p2, _ = pad("th_tip_pad", sol.x[:8])
+    u = p2 - p1
+    return joints, (p1 + p2) / 2, u / np.linalg.norm(u), np.linalg.norm(u)
+
+
+def _box_grasp(hand, extra_thickness=0.0):
+    """A thin box pinched by index and thumb tips; (pieces, Grasps) in the box frame."""
+    joints, c, u, dist = _pinch(hand)
+    a = np.cross(u, [0, 0, 1.0]); a /= np.linalg.norm(a)
+    Rb = np.stack([a, np.cross(u, a), u], 1)  # box axes in the palm frame
+    h, half = dist / 2 - GAP + extra_thickness, 0.01
+    box = np.array([[sx * half, sy * half, sz * h] for sx in (-1, 1) for sy in (-1, 1)
+                    for sz in (-1, 1)])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, Rb.T.ravel())
+    return [box], Grasps(root_pos=(-Rb.T @ c)[None], root_quat=quat[None], joints=joints[None])
+
+
+@pytest.fixture(scope="module")
+def box_case(hand):
+    pieces, grasps = _box_grasp(hand)
+    return Validator(hand, pieces, np.zeros(3), Config()), grasps
+
+
+def test_box_pinch_passes_all_six_directions(box_case):
+    val, grasps = box_case
+    (v,) = val.validate(grasps, required_groups=["ff", "th"], workers=1)
+    assert isinstance(v, Verdict)
+    assert v.passed and v.stage == "ok", v
+    assert v.direction is None
+    assert v.displacement_m < 0.02 and v.rotation_deg < 10.0
+    assert v.metric <= 1e-3
+    assert v.ho_penetration_m == 0.0 and v.hh_penetration_m == 0.0
+    assert set(v.group_distances) == {"ff", "th"}
+    assert all(abs(x - GAP) < 2e-4 for x in v.group_distances.values())
+    # Squeeze closes the pinch; pregrasp opens it: 10 waypoints far -> near, far one apart.
+    assert v.squeeze_joints.shape == (16,) and not np.allclose(v.squeeze_joints, grasps.joints[0])
+    assert v.pregrasp.shape == (10, 23)
+    far = val.probe(v.pregrasp[0, :3], v.pregrasp[0, 3:7], v.pregrasp[0, 7:])
+    assert far.ho_min > 0.0
+    assert np.abs(v.pregrasp[-1, 7:] - grasps.joints[0]).max() < np.abs(
+        v.pregrasp[0, 7:] - grasps.joints[0]).max()
+
+
+def test_box_pinch_moved_away_fails(box_case):
+    val, grasps = box_case
+    away = grasps.root_pos[0] / np.linalg.norm(grasps.root_pos[0])  # back from the box
+    moved = dataclasses.replace(grasps, root_pos=grasps.root_pos + 0.05 * away)
+    (v,) = val.validate(moved, required_groups=["ff", "th"], workers=1)
+    assert not v.passed and v.stage == "contact"
+    # Without the post-filters (as for external grasps) the disturbance test rejects it.
+    ext = dataclasses.replace(moved, squeeze_joints=moved.joints)
+    (v,) = val.validate(ext, workers=1, filters=False)
+    assert not v.passed and v.stage == "disturbance" and v.direction == "+x"
+    assert v.displacement_m >= 0.05
+
+
+def test_penetrating_grasp_rejected(hand):
+    pieces, grasps = _box_grasp(hand, extra_thickness=GAP + 0.003)  # 3 mm into each pad
+    val = Validator(hand, pieces, np.zeros(3), Config())
+    (v,) = val.validate(grasps, required_groups=["ff", "th"], workers=1)
+    assert not v.passed and v.stage == "penetration"
+    assert v.ho_penetration_m == pytest.approx(0.003, abs=5e-4)
+
+
+def test_joint_limits_and_required_groups(box_case, hand):
+    val, grasps = box_case
+    bad = dataclasses.replace(grasps, joints=grasps.joints + np.r_[0.5, np.zeros(15)])
+    (v,) = val.validate(bad, workers=1)
+    assert v.stage == "joint_limits" and "ffj0" in v.detail
+    (v,) = val.validate(grasps, required_groups=["ff", "th", "mf"], workers=1)
+    assert v.stage == "contact" and "mf" in v.detail
+
+
+def test_object_frame_conversion():
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=4); q /= np.linalg.norm(q)
+    obj = np.r_[rng.normal(size=3), q]
+    hand_w = np.r_[rng.normal(size=3), [1.0, 0, 0, 0], rng.normal(size=5)]
+    local = grasp_io.to_object_frame(hand_w, obj)
+    # Back to the world: R_o p + t, q_o * q.
+    R = np.zeros(9); mujoco.mju_quat2Mat(R, q)
+    assert np.allclose(R.reshape(3, 3) @ local[:3] + obj[:3], hand_w[:3])
+    back = np.zeros(4); mujoco.mju_mulQuat(back, q, local[3:7])
+    assert np.allclose(np.abs(back @ hand_w[3:7]), 1.0)
+    assert np.allclose(local[7:], hand_w[7:])
+
+
+# --------------------------------------------------------------------------- BODex Shadow
+
+@pytest.fixture(scope="module")
+def shadow(shared_data, tmp_path_factory):
+    xml = grasp_io.menagerie_shadow_mjcf(shared_data / "hands/shadow_hand/right_hand.xml",
+                                         tmp_path_factory.mktemp("shadow"))
+    return load_hand(spec=REPO / "tests/data/shadow_menagerie.yaml", mjcf=xml)
+
+
+def test_shadow_rerooted(shadow):
+    assert shadow.root_body == "rh_palm" and shadow.num_joints == 22
+    assert "rh_WRJ1" not in shadow.joint_names and shadow.joint_names[0] == "rh_FFJ4"
+
+
+def test_bodex_reference_grasps(shared_data, shadow):
+    files = grasp_io.find_grasp_files(shared_data / "reference_grasps/bodex_shadow")
+    assert len(files) == 400
+    records = grasp_io.load_grasps(files)
+    assert len(records) == 400 and all(r.grasp.shape == (29,) for r in records)
+    subset = records[::10]  # 40 grasps: every object and scale
+    objects = shared_data / "objects/dexgraspnet"
+    cfg = Config()
+    judged = grasp_io.judge_external(shadow, subset, objects, cfg,
+                                     hand_root_offset=grasp_io.BODEX_SHADOW_ROOT_OFFSET)
+    assert len(judged) == 40 and all(j.verdict.stage for j in judged)
+    gsr = np.mean([j.verdict.passed for j in judged])
+    print(f"BODex Shadow GSR on {len(judged)} grasps: {100 * gsr:.1f} %")
+    assert gsr >= 0.6  # peers report high GSR for BODex; measured 87.5 % on this subset
+    displaced = grasp_io.judge_external(shadow, subset[:20], objects, cfg,
+                                        hand_root_offset=grasp_io.BODEX_SHADOW_ROOT_OFFSET,
+                                        displace=np.array([0.1, 0.0, 0.0]))
+    assert not any(j.verdict.passed for j in displaced)
