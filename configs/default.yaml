@@ -7,12 +7,16 @@ objects:
   gpu_max_hull_vertices: 32
   cpu_max_hull_vertices: 64
   max_faces: 2048
-  grid_resolution: 8
-  max_faces_per_cell: 128
+  grid_resolution: 24
+  max_faces_per_cell: 256
+  grid_margin: 0.3
   coacd_threshold: 0.05
   cache_dir: ''
-quality: {num_edges: 4, loop_mu: 0.1, loop_mu_t: 0.0, loop_lb: 0.01, loop_iterations: 30,
-  filter_mu: 0.6, filter_mu_t: 0.0, filter_lb: 0.0, filter_iterations: 300, filter_threshold: 0.001}
+
+quality: {num_edges: 4, loop_mu: 0.1, loop_mu_t: 0.0, loop_lb: 0.01, loop_iterations: 50, loop_warmup_iterations: 0,
+  filter_mu: 0.6, filter_mu_t: 0.0, filter_lb: 0.0, filter_iterations: 1500, filter_warmup_iterations: 500,
+  filter_threshold: 0.001}
+
 scene:
   opt_timestep: 0.002
   opt_weld_torquescale: 10.0
@@ -28,18 +32,21 @@ scene:
   object_mass: 0.1
   friction: 0.6
   torsional_friction: 0.02
-  mjx_max_geom_pairs: 2
-  mjx_max_contact_points: 16
+  mjx_max_geom_pairs: 8
+  mjx_max_contact_points: 32
   mjx_impl: jax
-init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01,
-  attempts: 100, max_alignment_distance: 0.01, max_normal_misalignment: 0.5, max_penetration: 0.005,
-  qp_threshold: 1.0}
-admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0,
-  annealing: true, lambda_reset: 0.02, contact_distance: 0.001, baseline_normal_k: 500.0,
-  baseline_tangential_k: 100.0, baseline_iterations: 20, baseline_tolerance: 0.0001,
-  batch_size: 1024}
-validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duration: 2.0,
-  max_translation: 0.05, max_rotation_deg: 15.0, squeeze_gain: 10.0, pregrasp_margin: 0.045,
-  pregrasp_steps: 20, pregrasp_waypoints: 10, workers: 0}
-run: {objects: builtin, hand: allegro_right, output: outputs/default, seed: 0, devices: 0,
-  log_level: INFO}
+
+init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
+  max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0,
+  qp_iterations: 100}
+
+admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0, annealing: true,
+  lambda_reset: 0.02, contact_distance: 0.001, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
+  baseline_iterations: 20, baseline_tolerance: 0.0001, batch_size: 1024}
+
+validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duration: 2.0, max_translation: 0.05,
+  max_rotation_deg: 15.0, squeeze_gain: 10.0, pregrasp_margin: 0.045, pregrasp_steps: 20, pregrasp_waypoints: 10,
+  workers: 0, penetration_tolerance: 0.0001, joint_limit_tolerance: 0.001, pregrasp_substeps: 10, approach_steps: 10,
+  approach_waypoints: 10, check_every: 50, borderline_band: 3.0, max_qp_contacts: 24, external_max_penetration: 0.01}
+
+run: {objects: builtin, hand: allegro_right, output: outputs/default, seed: 0, devices: 0, log_level: INFO}

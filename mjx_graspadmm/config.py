@@ -95,8 +95,10 @@ class SceneConfig:
     friction: float = 0.6
     torsional_friction: float = 0.02
     # MJX collision budget (custom numerics max_geom_pairs / max_contact_points).
-    mjx_max_geom_pairs: int = 2
-    mjx_max_contact_points: int = 16
+    # Pairs are kept per (hand geom type, object piece) group, so with 2 a single-piece object
+    # could touch only 2 capsules: 8 lets every fingertip and the palm reach one piece.
+    mjx_max_geom_pairs: int = 8
+    mjx_max_contact_points: int = 32
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).
     mjx_impl: str = "jax"
 

@@ -45,7 +45,7 @@ def test_optimisation_scene_follows_protocol(opt_scene):
     assert np.allclose(m.actuator_gainprm[:, 0], 5.0) and m.nu == 16
     assert m.eq_type[0] == mujoco.mjtEq.mjEQ_WELD and m.eq_data[0, 10] == 10.0
     assert m.body_jntnum[opt_scene.object_body] == 0  # object fixed
-    assert list(m.numeric_data) == [2.0, 16.0]
+    assert list(m.numeric_data) == [8.0, 32.0]
 
 
 def test_evaluation_scene_follows_protocol(hand):
