@@ -142,6 +142,9 @@ class AdmmConfig:
     baseline_iterations: int = 20
     baseline_tolerance: float = 1e-4
     batch_size: int = 1024
+    # GPU filter after refinement: deepest MJX hand-object penetration allowed (m); the exact
+    # CPU validation then requires none.
+    gpu_max_penetration: float = 2e-3
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,17 @@ class RunConfig:
     seed: int = 0
     devices: int = 0  # 0 = all local accelerators
     log_level: str = "INFO"
+    # Templates: "" = every built-in template of the hand; else comma-separated name prefixes
+    # (e.g. "fingertip") or a folder of template YAMLs.
+    templates: str = ""
+    # "auto": the built-in objects on a CPU-only machine run the small demo profile
+    # (pipeline.DEMO_PROFILE, recorded in the manifest); everything else runs the config as
+    # given. "full": always the config as given (the paper's settings by default).
+    scale: str = "auto"
+    # Validate object-size i on the CPU while object-size i+1 is initialised and refined.
+    overlap: bool = True
+    # Progress bar on stderr.
+    progress: bool = True
 
 
 @dataclass(frozen=True)

@@ -97,14 +97,15 @@ class Candidates:
 
 def _geom_spheres(model: mujoco.MjModel, g: int, spacing: float):
     """Spheres (geom frame centres, radii) covering one primitive geom."""
-    t, s = model.geom_type[g], model.geom_size[g]
-    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+    t, s = int(model.geom_type[g]), model.geom_size[g]
+    G = mujoco.mjtGeom
+    if t == int(G.mjGEOM_SPHERE):
         return np.zeros((1, 3)), np.array([s[0]])
-    if t in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
         n = max(2, int(np.ceil(2 * s[1] / spacing)) + 1)
         z = np.linspace(-s[1], s[1], n)
         return np.stack([np.zeros(n), np.zeros(n), z], 1), np.full(n, s[0])
-    if t == mujoco.mjtGeom.mjGEOM_BOX:
+    if t == int(G.mjGEOM_BOX):
         r = s[:3].min()
         axes = [np.linspace(-(h - r), h - r, max(1, int(np.ceil(2 * (h - r) / spacing)) + 1))
                 for h in s[:3]]

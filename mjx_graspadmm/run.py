@@ -1,31 +1,26 @@
 """The main job: ``python -m mjx_graspadmm.run [--config FILE] [section.key=value ...]``.
 
-Stages built so far run for real on the configured hand and objects; the stages still missing
-are reported by name and the command exits with status 3 instead of pretending to produce a
-dataset. Bad input (config key/value, hand files) stops the run before any work, naming it.
+Runs :class:`mjx_graspadmm.pipeline.Pipeline` on ``run.objects`` with ``run.hand`` and writes the
+dataset to ``run.output`` (see README, "Output format"). Running the same command again resumes.
+
+Exit status: 0 done; 1 no object-size could be processed; 2 bad input found before any work
+(config key or value, hand files, templates, object spec, a different config in the output
+folder, missing refiner) -- the message names it.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
-from pathlib import Path
 
-from mjx_graspadmm.assets.hands import HandError, load_hand
-from mjx_graspadmm.config import ConfigError, load_config, save_config
+from mjx_graspadmm.config import ConfigError, load_config
 
 log = logging.getLogger("mjx_graspadmm")
 
-# Pipeline stages not implemented yet, with the issue that delivers each.
-MISSING_STAGES = [
-    ("ADMM refinement on MJX", "issue 6"),
-    ("pipeline wiring of initialisation -> refinement -> validation, dataset writer, resume, "
-     "pictures", "issue 8"),
-]
 
-
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, refine_fn=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m mjx_graspadmm.run",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--config", default=None, help="YAML config (default: built-in defaults "
@@ -37,32 +32,31 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    logging.basicConfig(level=cfg.run.log_level, format="%(asctime)s %(levelname)s %(message)s")
+    level = cfg.run.log_level.upper()
+    logging.basicConfig(level=level if level in logging.getLevelNamesMapping() else "INFO",
+                        format="%(asctime)s %(levelname)s %(message)s")
+    import jax
+
+    if not jax.config.jax_compilation_cache_dir:  # JAX_COMPILATION_CACHE_DIR wins when set
+        jax.config.update("jax_compilation_cache_dir",
+                          os.path.expanduser("~/.cache/mjx_graspadmm/jax"))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    from mjx_graspadmm.assets.hands import HandError
+    from mjx_graspadmm.assets.templates import TemplateError
+    from mjx_graspadmm.pipeline import Pipeline, PipelineError
+
     try:
-        hand = load_hand(cfg.run.hand)
-    except HandError as exc:
+        pipe = Pipeline(cfg, refine_fn=refine_fn)
+        summary = pipe.run()
+    except (ConfigError, HandError, TemplateError, PipelineError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    out = Path(cfg.run.output)
-    save_config(cfg, out / "config.yaml")
-    log.info("hand %s: %d joints, %d contact candidates", hand.name, hand.num_joints,
-             len(hand.candidate_names))
-    objects = _load_objects(cfg)
-    log.info("objects: %d loaded from %s", len(objects), cfg.run.objects)
-    log.info("effective config saved to %s", out / "config.yaml")
-    print("The grasp pipeline is not complete yet; these stages are not built:", file=sys.stderr)
-    for stage, issue in MISSING_STAGES:
-        print(f"  - {stage} ({issue})", file=sys.stderr)
-    print("No dataset was written.", file=sys.stderr)
-    return 3
-
-
-def _load_objects(cfg):
-    if cfg.run.objects == "builtin":
-        from mjx_graspadmm.assets.procedural import builtin_objects
-        return builtin_objects(cfg.objects)
-    from mjx_graspadmm.assets.objects import load_objects
-    return load_objects(cfg.run.objects, cfg.objects)
+    print(summary.table)
+    print(f"dataset: {summary.output} ({summary.units_done}/{summary.units_total} object-sizes; "
+          f"stats in stats.md / stats.json)")
+    for name, reason in {**summary.objects_failed, **summary.units_failed}.items():
+        print(f"failed: {name}: {reason}", file=sys.stderr)
+    return 0 if summary.units_done else 1
 
 
 if __name__ == "__main__":

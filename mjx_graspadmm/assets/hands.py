@@ -241,7 +241,7 @@ def _distance_to_body_geoms(model: mujoco.MjModel, body: int, p_body: np.ndarray
 def primitive_sdf(model: mujoco.MjModel, g: int, x: np.ndarray) -> float:
     """Signed distance of a geom-frame point to geom ``g`` (exact for primitives; for meshes,
     the distance to the plane set of the convex hull, exact on faces, a lower bound near edges)."""
-    t = model.geom_type[g]
+    t = int(model.geom_type[g])  # plain int: numpy ints and mjtGeom do not always compare
     s = model.geom_size[g]
     if t == mujoco.mjtGeom.mjGEOM_SPHERE:
         return float(np.linalg.norm(x) - s[0])

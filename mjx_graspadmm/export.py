@@ -1,0 +1,178 @@
+"""Export a run's grasps to the peers' per-grasp formats (PROTOCOL §8).
+
+``python -m mjx_graspadmm.export RUN_DIR --format dexonomy|dexgraspbench [--out DIR] [--all]``
+
+Each grasp becomes one ``.npy`` file holding a pickled dict (``np.save``; load with
+``np.load(path, allow_pickle=True).item()``), at
+``<out>/<object>/scale<size x 100>_pose000/<attempt>.npy`` (the reference files' layout).
+The object stays at the origin, so the world frame is the object frame: ``obj_pose`` is the
+identity ``[0, 0, 0, 1, 0, 0, 0]`` and ``obj_scale`` the object size (m, bounding-box
+half-diagonal of the normalised mesh). Every qpos is ``[x, y, z, qw, qx, qy, qz, joints...]``
+with the joints in the hand spec's order (for the built-in Allegro: the MuJoCo Menagerie
+model's order, root = its ``palm`` body with a free joint).
+
+- ``dexonomy``: ``grasp_qpos`` (1, 7+nj), ``squeeze_qpos`` (1, 7+nj), ``pregrasp_qpos``
+  (k, 7+nj) far -> near, ``obj_pose``, ``obj_scale``, ``obj_name``, ``hand_cbody`` (m,) contact
+  body names, ``hand_cpn_w`` (m, 6) hand contact points + outward normals in the world,
+  ``obj_cpn_w`` (m, 6) object contact points + inward normals, ``tmpl_name``.
+- ``dexgraspbench``: ``obj_path``, ``obj_scale``, ``obj_pose`` (7), 1-D ``pregrasp_qpos`` (the
+  farthest pregrasp waypoint), ``grasp_qpos``, ``squeeze_qpos``.
+
+Only grasps that passed validation are exported unless ``--all`` is given (then every attempt
+with a finite pose; squeeze/pregrasp fall back to the grasp pose where validation never built
+them). Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mjx_graspadmm import dataset as ds
+
+FORMATS = ("dexonomy", "dexgraspbench")
+IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+
+
+def scale_folder(size: float) -> str:
+    s = size * 100
+    if abs(s - round(s)) < 1e-6:
+        return f"scale{int(round(s)):03d}_pose000"
+    return f"scale{s:07.3f}".replace(".", "p") + "_pose000"
+
+
+def _quat_mat(q):
+    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+class HandFK:
+    """Link frames relative to the hand root (CPU MuJoCo on the hand MJCF)."""
+
+    def __init__(self, hand):
+        import mujoco
+
+        self._mj = mujoco
+        self.hand = hand
+        self.model = hand.model()
+        self.data = mujoco.MjData(self.model)
+        self.root = self.model.body(hand.root_body).id
+        self.qadr = [self.model.jnt_qposadr[self.model.joint(j).id] for j in hand.joint_names]
+        self.bids = [self.model.body(b).id for b in hand.body_names]
+
+    def world_points(self, qpos, body_index, points, normals):
+        """Link-frame points/normals -> world, for a hand at ``qpos`` (7 + nj)."""
+        d = self.data
+        d.qpos[:] = 0
+        d.qpos[self.qadr] = qpos[7:]
+        self._mj.mj_kinematics(self.model, d)
+        R0, p0 = d.xmat[self.root].reshape(3, 3), d.xpos[self.root]
+        Rw, tw = _quat_mat(qpos[3:7]), qpos[:3]
+        P, N = np.zeros((len(points), 3)), np.zeros((len(points), 3))
+        for i, (b, p, n) in enumerate(zip(body_index, points, normals)):
+            bid = self.bids[int(b)]
+            R = d.xmat[bid].reshape(3, 3)
+            pr = R0.T @ (d.xpos[bid] + R @ p - p0)
+            nr = R0.T @ R @ n
+            P[i], N[i] = Rw @ pr + tw, Rw @ nr
+        return P, N
+
+
+def _save_npy_atomic(path: Path, obj: dict) -> None:
+    buf = io.BytesIO()
+    np.save(buf, np.array(obj, dtype=object), allow_pickle=True)
+    ds.write_bytes_atomic(path, buf.getvalue())
+
+
+def grasp_dicts(unit: dict, fmt: str, include_all: bool = False, fk: HandFK | None = None,
+                obj_path: str = ""):
+    """(attempt index, dict) for every exported grasp of one loaded object-size file."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown format {fmt!r} (known: {FORMATS})")
+    q = np.asarray(unit["grasp_qpos"], np.float64)
+    size = float(unit["size"])
+    finite = np.isfinite(q).all(1)
+    sel = finite & (np.ones(len(q), bool) if include_all else np.asarray(unit["passed"], bool))
+    bodies = [str(b) for b in unit["body_names"]]
+    for i in np.nonzero(sel)[0]:
+        g = q[i]
+        sq = unit["squeeze_qpos"][i]
+        sq = sq if np.isfinite(sq).all() else g
+        k = int(unit["pregrasp_count"][i])
+        pre = unit["pregrasp_qpos"][i, :k] if k else g[None]
+        if fmt == "dexgraspbench":
+            yield int(i), {"obj_path": obj_path, "obj_scale": size, "obj_pose": IDENTITY_POSE,
+                           "pregrasp_qpos": pre[0].copy(), "grasp_qpos": g.copy(),
+                           "squeeze_qpos": np.asarray(sq, np.float64).copy()}
+            continue
+        mask = np.asarray(unit["contact_mask"][i], bool)
+        bidx = np.asarray(unit["contact_body"][i])[mask]
+        hp = np.asarray(unit["contact_hand_points"][i], np.float64)[mask]
+        hn = np.asarray(unit["contact_hand_normals"][i], np.float64)[mask]
+        if fk is not None:
+            P, N = fk.world_points(g, bidx, hp, hn)
+        else:
+            P, N = np.full_like(hp, np.nan), np.full_like(hn, np.nan)
+        op = np.asarray(unit["contact_object_points"][i], np.float64)[mask]
+        on = np.asarray(unit["contact_object_normals"][i], np.float64)[mask]
+        yield int(i), {
+            "grasp_qpos": g[None].copy(), "squeeze_qpos": np.asarray(sq, np.float64)[None],
+            "pregrasp_qpos": np.asarray(pre, np.float64).copy(), "obj_pose": IDENTITY_POSE,
+            "obj_scale": size, "obj_name": str(unit["object"]),
+            "hand_cbody": [bodies[int(b)] for b in bidx],
+            "hand_cpn_w": np.concatenate([P, N], 1), "obj_cpn_w": np.concatenate([op, on], 1),
+            "tmpl_name": str(unit["template_name"][i]),
+        }
+
+
+def export_run(run_dir, fmt: str, out=None, include_all: bool = False, hand=None) -> list[Path]:
+    """Write per-grasp files of every object-size of ``run_dir``; returns the paths."""
+    run_dir = Path(run_dir)
+    out = Path(out) if out is not None else run_dir / "export" / fmt
+    manifest = ds.read_manifest(run_dir) or {}
+    sources = {o["name"]: (o.get("sources") or [""])[0] for o in manifest.get("objects", [])}
+    fk = None
+    if fmt == "dexonomy":
+        if hand is None:
+            from mjx_graspadmm.assets.hands import load_hand
+            h = manifest.get("hand", {})
+            hand = (load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec")
+                    else load_hand("allegro_right"))
+        fk = HandFK(hand)
+    written = []
+    for path in ds.find_units(run_dir):
+        unit = ds.load_unit(path)
+        folder = f"{ds.safe_name(unit['object'])}/{scale_folder(float(unit['size']))}"
+        for i, d in grasp_dicts(unit, fmt, include_all, fk, sources.get(str(unit["object"]), "")):
+            p = ds.inside(out, f"{folder}/{i}.npy")
+            _save_npy_atomic(p, d)
+            written.append(p)
+    return written
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mjx_graspadmm.export",
+                                 description="Export a run's grasps to a peer format.")
+    ap.add_argument("run_dir")
+    ap.add_argument("--format", required=True, choices=FORMATS)
+    ap.add_argument("--out", default=None, help="output folder (default RUN_DIR/export/FORMAT)")
+    ap.add_argument("--all", action="store_true",
+                    help="every attempt with a finite pose, not only validated grasps")
+    a = ap.parse_args(argv)
+    if not (Path(a.run_dir) / "manifest.json").is_file():
+        print(f"error: {a.run_dir}: no manifest.json (not a run folder)", file=sys.stderr)
+        return 2
+    paths = export_run(a.run_dir, a.format, a.out, a.all)
+    print(f"wrote {len(paths)} {a.format} grasp files"
+          + (f" under {paths[0].parents[2]}" if paths else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Dataset files: atomic writes, safe names, per-object-size seeds, verification."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mjx_graspadmm import dataset as ds
+
+
+def test_atomic_write_keeps_the_old_file_when_killed_before_rename(tmp_path):
+    p = tmp_path / "a" / "f.npz"
+    ds.save_npz_atomic(p, {"x": np.arange(3), "format": ds.FORMAT, "unit_key": "k"})
+
+    class Killed(Exception):
+        pass
+
+    def hook(_):
+        raise Killed  # stands in for SIGKILL between the temp write and os.replace
+
+    with pytest.raises(Killed):
+        ds.save_npz_atomic(p, {"x": np.arange(5), "format": ds.FORMAT, "unit_key": "k"}, hook)
+    np.testing.assert_array_equal(np.load(p)["x"], np.arange(3))  # old content, intact
+    assert len(list(p.parent.glob(".*.tmp-*"))) == 1
+    assert ds.remove_stale_temp_files(tmp_path) == 1
+    assert sorted(x.name for x in p.parent.iterdir()) == ["f.npz"]
+
+
+def test_verify_unit_rejects_truncated_and_foreign_files(tmp_path):
+    p = tmp_path / "u.npz"
+    ds.save_npz_atomic(p, {"x": np.random.default_rng(0).normal(size=4000),
+                           "format": ds.FORMAT, "unit_key": "obj-1/size_0.1000"})
+    assert ds.verify_unit(p, "obj-1/size_0.1000")
+    assert not ds.verify_unit(p, "obj-2/size_0.1000")
+    data = p.read_bytes()
+    (tmp_path / "t.npz").write_bytes(data[: len(data) // 2])
+    assert not ds.verify_unit(tmp_path / "t.npz", "obj-1/size_0.1000")
+    assert not ds.verify_unit(tmp_path / "missing.npz", "obj-1/size_0.1000")
+
+
+@pytest.mark.parametrize("name", ["../../etc/passwd", "..", "/abs/path", "a/../../b", "", "~x"])
+def test_names_stay_inside_the_output(tmp_path, name):
+    rel = ds.unit_relpath(name, "0123456789abcdef", 0.1)
+    assert ".." not in rel and not rel.startswith("/")
+    p = ds.inside(tmp_path, rel)
+    assert tmp_path.resolve() in p.parents
+    with pytest.raises(ValueError, match="escapes"):
+        ds.inside(tmp_path, "../x.npz")
+
+
+def test_unit_seed_depends_on_seed_object_and_size_only():
+    a = ds.unit_seed(0, "h1", 0.1)
+    assert a == ds.unit_seed(0, "h1", 0.1000000001)  # same size tag
+    assert len({a, ds.unit_seed(1, "h1", 0.1), ds.unit_seed(0, "h2", 0.1),
+                ds.unit_seed(0, "h1", 0.12)}) == 4
+    assert 0 <= a < 2 ** 31
