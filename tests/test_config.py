@@ -58,3 +58,15 @@ def test_saved_effective_config_round_trips(tmp_path):
     save_config(cfg, tmp_path / "config.yaml")
     assert load_config(tmp_path / "config.yaml") == cfg
     assert to_dict(cfg)["admm"]["rho"] == "inf"
+
+
+def test_every_config_key_is_documented_in_readme():
+    import re
+    readme = (REPO_ROOT / "README.md").read_text()
+    missing = []
+    for sec, values in to_dict(Config()).items():
+        for key in values:
+            grouped = re.search(rf"`{sec}\.[a-z_]+`?,[^|]*\b{key}\b", readme)
+            if f"`{sec}.{key}`" not in readme and not grouped:
+                missing.append(f"{sec}.{key}")
+    assert missing == []

@@ -1,0 +1,129 @@
+"""ADMM refinement throughput: refined candidates/s at B candidates, K iterations, S substeps,
+with the time split into QP, surface projection and mjx.step.
+
+The candidates come from the initialisation on the built-in mug (0.1 m), tiled to B. The split
+times each stage alone at the same batch (jitted, vmapped) and scales by its calls per
+refinement; "other" is the rest (Jacobians, link projection, bookkeeping, GPU filter).
+Writes bench/results/admm.json: ``<backend>.refined_candidates_per_s`` (best B),
+``<backend>.by_batch`` (B -> candidates/s), ``<backend>.split`` (stage -> seconds per batch at
+the best B), and the MJX collision settings.
+
+    python bench/admm.py [--batches 1024 4096 16384] [--iterations 50] [--substeps 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from mujoco import mjx  # noqa: E402
+
+from bench._common import median_time, write_results  # noqa: E402
+from mjx_graspadmm import admm, geometry, init, quality  # noqa: E402
+from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
+from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402
+from mjx_graspadmm.assets.templates import load_templates, stack_templates  # noqa: E402
+from mjx_graspadmm.config import load_config  # noqa: E402
+
+
+def tile(c, n):
+    reps = -(-n // c.root_pos.shape[0])
+    return jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * reps)[:n], c)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batches", type=int, nargs="+", default=None)
+    ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument("--substeps", type=int, default=10)
+    ap.add_argument("--repeats", type=int, default=2)
+    args = ap.parse_args(argv)
+    backend = jax.default_backend()
+    batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
+    cfg = load_config(None, [f"admm.iterations={args.iterations}",
+                             f"admm.substeps={args.substeps}", "init.attempts=512"])
+    hand = load_hand("allegro_right")
+    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    frames = init.template_frames(hand, templates)
+    obj = builtin_object("mug").scaled(0.1)
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
+    tensors = obj.tensors.to_jax()
+    com = jnp.asarray(obj.center_of_mass, jnp.float32)
+    base = init.with_hand_points(init.initialise(tensors, frames, sp, sn, com,
+                                                 jax.random.PRNGKey(0), cfg.init, cfg.quality),
+                                 templates)
+    refiner = admm.Refiner(hand, cfg)
+    mx = refiner.model_for(obj)
+    by_batch, splits = {}, {}
+    for B in batches:
+        cands = tile(base, B)
+        req = templates.required[np.asarray(cands.template)]
+        t0 = time.perf_counter()
+        refiner.refine(obj, cands, req)
+        compile_s = time.perf_counter() - t0
+        ts = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            res = refiner.refine(obj, cands, req)
+            ts.append(time.perf_counter() - t0)
+        total = float(np.median(ts))
+        by_batch[str(B)] = B / total
+        # stage timings at the same batch
+        pts = jnp.asarray(cands.object_points)
+        nrm = jnp.asarray(cands.object_normals)
+        mask = jnp.asarray(cands.mask)
+        q = cfg.quality
+
+        @jax.jit
+        def qp(p, n, m):
+            def one(p, n, m):
+                return jax.grad(lambda p: quality.metric_squared(
+                    p, n, m, com, q.loop_mu, q.loop_mu_t, q.loop_lb, q.loop_iterations,
+                    q.num_edges)[0])(p)
+            return jax.vmap(one)(p, n, m)
+
+        proj = jax.jit(lambda p: geometry.closest_point(tensors, p).point)
+        qpos = np.tile(refiner.scene.qpos_for(np.array([0.2, 0, 0]), np.array([1.0, 0, 0, 0]),
+                                              np.zeros(16)), (B, 1))
+
+        @jax.jit
+        def steps(qpos):
+            def one(qp_):
+                d = mjx.make_data(mx).replace(qpos=qp_)
+                d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
+                                    length=args.substeps)
+                return d.qpos
+            return jax.vmap(one)(qpos)
+
+        K = args.iterations
+        t_qp = median_time(qp, pts, nrm, mask) * 2 * K          # object step + trace
+        t_proj = median_time(proj, pts) * 2 * K                  # gradient + re-projection
+        t_step = median_time(steps, jnp.asarray(qpos, jnp.float32)) * K
+        splits[str(B)] = {"total": total, "qp": t_qp, "projection": t_proj, "mjx_step": t_step,
+                          "other": max(total - t_qp - t_proj - t_step, 0.0),
+                          "compile_and_first_run": compile_s}
+        print(f"B={B}: {total:.2f} s/batch, {B / total:.1f} refined candidates/s; split "
+              + ", ".join(f"{k} {v:.2f}s" for k, v in splits[str(B)].items())
+              + f"; gpu_pass {np.mean(res.gpu_pass):.2f}")
+    best = max(by_batch, key=by_batch.get)
+    figures = {f"{backend}.refined_candidates_per_s": by_batch[best],
+               f"{backend}.by_batch": by_batch, f"{backend}.split": splits[best],
+               f"{backend}.split_by_batch": splits,
+               f"{backend}.settings": {"iterations": args.iterations, "substeps": args.substeps,
+                                       "mjx_max_geom_pairs": cfg.scene.mjx_max_geom_pairs,
+                                       "mjx_max_contact_points": cfg.scene.mjx_max_contact_points,
+                                       "pieces": cfg.objects.num_pieces,
+                                       "hull_vertices": cfg.objects.gpu_max_hull_vertices,
+                                       "impl": cfg.scene.mjx_impl}}
+    print("wrote", write_results("admm", backend, figures, backend))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,450 @@
+"""GraspADMM on MJX: B candidates vmapped through K ADMM iterations in one jitted ``lax.scan``.
+
+Per iteration and candidate (PROTOCOL §2, paper Alg. 1):
+
+1. object step: ``e^2(p_o, n(p_o))`` from the warm-started batched QP (loop friction) plus
+   ``rho/2 |p_h - p_o' + lam|^2``, its gradient projected on the surface tangent plane, one step
+   of size ``alpha``, then re-projection onto the surface (exact closest point, barycentric
+   normal); ``p_o' = p_o - cdist * n_o`` is the target 1 mm outside the surface (MJX rejects geom
+   margins on meshes, so the contact distance lives in the targets);
+2. hand step: the target ``t = p_o' - lam`` is re-projected onto the contact's link primitive (the
+   hand point slides on its link), springs ``k_f (t - p_h)`` become joint torques through the
+   point Jacobians (``qfrc_applied``), actuator targets are set to the current joints,
+   velocities zeroed, and ``S`` substeps of ``mjx.step`` run with exact hand-object collision;
+3. dual step: ``lam <- lam + (p_h - p_o')``, and with annealing any contact whose ``|lam|``
+   exceeded ``lambda_reset`` before the update is reset to 0.
+
+Modes are configuration: ``rho = inf`` freezes the object targets (object step off), ``rho = 0``
+leaves the hand where it started (hand step off), ``annealing`` on/off, and
+``mode = fixed_contact`` is Dexonomy's refinement (targets and hand points fixed, springs 500
+along / 100 across the normal, ``baseline_iterations`` iterations, early stop per candidate).
+
+One compiled program per hand serves every object: the MJX model is built once from a template
+object, and each object only swaps the values of its convex pieces (fixed-shape, padded hull
+arrays), piece frames and bounding radii; see :func:`object_model`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from scipy.spatial import ConvexHull
+
+from mjx_graspadmm import geometry, quality
+from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
+from mjx_graspadmm.config import Config
+from mjx_graspadmm.scene import build_optimisation_scene
+
+_KIND_CODES = {int(mujoco.mjtGeom.mjGEOM_SPHERE): 0, int(mujoco.mjtGeom.mjGEOM_CAPSULE): 1,
+               int(mujoco.mjtGeom.mjGEOM_CYLINDER): 2, int(mujoco.mjtGeom.mjGEOM_BOX): 3}
+_KINDS = (geometry.SPHERE, geometry.CAPSULE, geometry.CYLINDER, geometry.BOX)
+
+
+# ---------------------------------------------------------------------------------------------
+# fixed-shape object collision data
+
+
+def convex_piece(vertices: np.ndarray, max_vertices: int):
+    """A piece's hull as fixed-shape MJX ``ConvexMesh`` arrays, relative to its centre.
+
+    Returns (centre (3,), radius, ConvexMesh) with vert (V, 3), face (2V-4, 3, 3) triangles,
+    face_normal (2V-4, 3), edge (3V-6, 2), edge_face_normal (3V-6, 2, 3); padding repeats the
+    first entry, which leaves support functions and separating-axis tests unchanged.
+    """
+    from mujoco.mjx._src.types import ConvexMesh
+
+    pts = np.asarray(vertices, np.float64)
+    hull = ConvexHull(pts)
+    verts = pts[hull.vertices]
+    if len(verts) > max_vertices:
+        raise ValueError(f"piece has {len(verts)} hull vertices > budget {max_vertices}")
+    centre = 0.5 * (verts.min(0) + verts.max(0))
+    verts = verts - centre
+    remap = {int(v): i for i, v in enumerate(hull.vertices)}
+    tris = np.array([[remap[int(i)] for i in s] for s in hull.simplices])
+    normals = hull.equations[:, :3]
+    # orient every triangle counter-clockwise about its outward normal
+    for k, (a, b, c) in enumerate(tris):
+        if np.cross(verts[b] - verts[a], verts[c] - verts[a]) @ normals[k] < 0:
+            tris[k] = (a, c, b)
+    edges = {}
+    for k, tri in enumerate(tris):
+        for i in range(3):
+            e = tuple(sorted((int(tri[i]), int(tri[(i + 1) % 3]))))
+            edges.setdefault(e, []).append(k)
+    edge = np.array(list(edges))
+    edge_fn = np.array([[normals[f[0]], normals[f[-1]]] for f in edges.values()])
+    V, F, E = max_vertices, 2 * max_vertices - 4, 3 * max_vertices - 6
+
+    def pad(x, n):
+        return np.concatenate([x, np.repeat(x[:1], n - len(x), axis=0)])
+
+    mesh = ConvexMesh(vert=jnp.asarray(pad(verts, V), jnp.float32),
+                      face=jnp.asarray(pad(verts[tris], F), jnp.float32),
+                      face_normal=jnp.asarray(pad(normals, F), jnp.float32),
+                      edge=jnp.asarray(pad(edge, E), jnp.int32),
+                      edge_face_normal=jnp.asarray(pad(edge_fn, E), jnp.float32))
+    return centre, float(np.linalg.norm(verts, axis=1).max()), mesh
+
+
+def object_model(base: mjx.Model, object_geoms: np.ndarray, pieces, max_vertices: int):
+    """``base`` with its object pieces replaced by ``pieces`` (list of (V_i, 3) arrays, metres,
+    object frame). Shapes never change, so jitted functions of the model do not recompile."""
+    if len(pieces) != len(object_geoms):
+        raise ValueError(f"object has {len(pieces)} pieces, the scene expects "
+                         f"{len(object_geoms)}")
+    meshes = list(base._impl.mesh_convex)
+    pos, quat, rbound = base.geom_pos, base.geom_quat, base.geom_rbound
+    aabb = base.geom_aabb
+    for g, verts in zip(object_geoms, pieces):
+        centre, radius, mesh = convex_piece(verts, max_vertices)
+        meshes[int(base.geom_dataid[g])] = mesh
+        pos = pos.at[g].set(jnp.asarray(centre, pos.dtype))
+        quat = quat.at[g].set(jnp.array([1.0, 0, 0, 0], quat.dtype))
+        rbound = rbound.at[g].set(radius)
+        half = np.abs(np.asarray(mesh.vert)).max(0)
+        aabb = aabb.at[g].set(jnp.asarray(np.concatenate([np.zeros(3), half]), aabb.dtype))
+    impl = base._impl.replace(mesh_convex=tuple(meshes))
+    return base.replace(geom_pos=pos, geom_quat=quat, geom_rbound=rbound, geom_aabb=aabb,
+                        _impl=impl)
+
+
+# ---------------------------------------------------------------------------------------------
+# state and results
+
+
+@partial(jax.tree_util.register_dataclass,
+         data_fields=["data", "p_o", "n_o", "p_h_local", "lam", "x_qp", "frozen", "last_dist"],
+         meta_fields=[])
+@dataclasses.dataclass(frozen=True)
+class AdmmState:
+    """One candidate's ADMM state (vmapped: every field gains a leading B axis).
+
+    data: mjx.Data of the hand in the optimisation scene; p_o, n_o (m, 3): object target points
+    on the surface and inward normals; p_h_local (m, 3): hand points in their link frames;
+    lam (m, 3): scaled dual; x_qp (m, K): QP warm start; frozen (): early-stopped (baseline);
+    last_dist (): previous mean contact residual (baseline early stop).
+    """
+
+    data: mjx.Data
+    p_o: jax.Array
+    n_o: jax.Array
+    p_h_local: jax.Array
+    lam: jax.Array
+    x_qp: jax.Array
+    frozen: jax.Array
+    last_dist: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class RefineResult:
+    """Refined candidates (numpy, leading axis B) and per-iteration traces (K, B)."""
+
+    root_pos: np.ndarray
+    root_quat: np.ndarray
+    joints: np.ndarray
+    hand_points: np.ndarray
+    object_points: np.ndarray
+    object_normals: np.ndarray
+    mask: np.ndarray
+    body_index: np.ndarray
+    template: np.ndarray
+    metric: np.ndarray
+    penetration: np.ndarray
+    groups_ok: np.ndarray
+    gpu_pass: np.ndarray
+    residual_trace: np.ndarray
+    metric_trace: np.ndarray
+    penetration_trace: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class _Static:
+    """Hashable per-hand constants of the compiled program."""
+
+    root_qpos_adr: int
+    joint_qpos_adr: tuple
+    mocap_id: int
+    hand_body_ids: tuple          # hand.body_names order -> mjx body id
+    link_geom: tuple              # hand.body_names order -> primary collision geom id
+    link_kind: tuple              # kind code of that geom
+    body_group: tuple             # hand.body_names order -> group index (-1: none)
+    num_groups: int
+
+
+# ---------------------------------------------------------------------------------------------
+# the step
+
+
+def _link_closest(st: _Static, mx: mjx.Model, d: mjx.Data, body_index, targets):
+    """Closest points on each contact's link primitive to ``targets`` (m, 3), world frame."""
+    geom = jnp.asarray(st.link_geom)[body_index]
+    kind = jnp.asarray(st.link_kind)[body_index]
+    pos, rot, size = d.geom_xpos[geom], d.geom_xmat[geom], mx.geom_size[geom]
+
+    def one(t, p, r, s, k):
+        cands = [geometry.closest_point_primitive(name, t, p, r, s)[0] for name in _KINDS]
+        return jnp.select([k == i for i in range(len(_KINDS))], cands, cands[1])
+
+    return jax.vmap(one)(targets, pos, rot, size, kind)
+
+
+def _hand_world(st: _Static, d: mjx.Data, body_index, local):
+    bid = jnp.asarray(st.hand_body_ids)[body_index]
+    return d.xpos[bid] + jnp.einsum("mij,mj->mi", d.xmat[bid], local)
+
+
+def _penetration(d: mjx.Data):
+    """Deepest hand-object penetration (m); MJX marks separated pairs with a positive dist."""
+    dist = d._impl.contact.dist
+    return jnp.maximum(-jnp.min(dist), 0.0) if dist.shape[0] else jnp.zeros(())
+
+
+@partial(jax.tree_util.register_dataclass,
+         data_fields=["rho", "annealing", "baseline", "iterations"], meta_fields=[])
+@dataclasses.dataclass(frozen=True)
+class AdmmParams:
+    """The refinement mode as traced values, so every mode shares one compiled program.
+
+    rho (): penalty (``inf`` freezes the object targets, 0 leaves the hand in place);
+    annealing (): dual reset on/off; baseline (): Dexonomy's fixed-contact refinement;
+    iterations (): iterations actually run (<= the compiled scan length).
+    """
+
+    rho: jax.Array
+    annealing: jax.Array
+    baseline: jax.Array
+    iterations: jax.Array
+
+    @staticmethod
+    def from_config(cfg: Config) -> "AdmmParams":
+        a = cfg.admm
+        baseline = a.mode == "fixed_contact"
+        iters = a.baseline_iterations if baseline else a.iterations
+        return AdmmParams(rho=jnp.float32(a.rho), annealing=jnp.bool_(a.annealing),
+                          baseline=jnp.bool_(baseline), iterations=jnp.int32(iters))
+
+
+def _select(flag, new, old):
+    return jax.tree_util.tree_map(lambda n, o: jnp.where(flag, n, o), new, old)
+
+
+def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, body_index, mask,
+          state: AdmmState, it):
+    """One ADMM (or fixed-contact) iteration for one candidate."""
+    a, q = cfg.admm, cfg.quality
+    baseline = params.baseline
+    rho_inf = jnp.isinf(params.rho)
+    rho = jnp.where(rho_inf, 0.0, params.rho)
+    d = state.data
+    maskf = mask[:, None].astype(jnp.float32)
+    p_h = _hand_world(st, d, body_index, state.p_h_local)
+
+    # -- step 1: object targets (off for rho = inf and for the baseline) ---------------------
+    def objective(p):
+        hit = geometry.closest_point(tensors, p)
+        e2, x = quality.metric_squared(p, hit.normal, mask, center, q.loop_mu, q.loop_mu_t,
+                                       q.loop_lb, q.loop_iterations, q.num_edges,
+                                       x0=state.x_qp, warmup_iterations=q.loop_warmup_iterations)
+        target = p - a.contact_distance * jax.lax.stop_gradient(hit.normal)
+        aug = 0.5 * rho * jnp.sum(maskf * (p_h - target + state.lam) ** 2)
+        return e2 + aug, x
+
+    grad, x_new = jax.grad(objective, has_aux=True)(state.p_o)
+    grad = grad - jnp.sum(grad * state.n_o, -1, keepdims=True) * state.n_o   # tangent plane
+    grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
+    hit = geometry.closest_point(tensors, state.p_o - a.step_size * grad * maskf)
+    move = (mask & ~rho_inf & ~baseline)[:, None]
+    p_o = jnp.where(move, hit.point, state.p_o)
+    n_o = jnp.where(move, hit.normal, state.n_o)
+    x_qp = x_new
+    target = p_o - a.contact_distance * n_o
+
+    # -- step 2: hand (off for rho = 0) ------------------------------------------------------
+    goal = jnp.where(baseline, target, target - state.lam)
+    h = _link_closest(st, mx, d, body_index, goal)    # the hand point slides on its link ...
+    bid = jnp.asarray(st.hand_body_ids)[body_index]
+    local = jnp.einsum("mji,mj->mi", d.xmat[bid], h - d.xpos[bid])
+    slide = (mask & ~baseline)[:, None]                # ... except in the fixed-contact baseline
+    p_h_local = jnp.where(slide, local, state.p_h_local)
+    jq = jnp.asarray(st.joint_qpos_adr)
+    moved = d.replace(qvel=jnp.zeros_like(d.qvel), ctrl=d.qpos[jq])
+
+    def substep(d, _):
+        h = _hand_world(st, d, body_index, p_h_local)
+        delta = goal - h
+        along = jnp.sum(delta * n_o, -1, keepdims=True) * n_o
+        force = jnp.where(baseline,
+                          a.baseline_normal_k * along + a.baseline_tangential_k * (delta - along),
+                          a.spring_k * delta) * maskf
+        jacp = jax.vmap(lambda pt, b: mjx.jac(mx, d, pt, b)[0])(h, bid)   # (m, nv, 3)
+        qfrc = jnp.einsum("mvk,mk->v", jacp, force)
+        return mjx.step(mx, d.replace(qfrc_applied=qfrc)), None
+
+    moved, _ = jax.lax.scan(substep, moved, None, length=a.substeps)
+    moved = mjx.kinematics(mx, moved)
+    hand_moves = baseline | (params.rho > 0)
+    d = _select(hand_moves, moved, d)
+    p_h_local = jnp.where(hand_moves, p_h_local, state.p_h_local)
+
+    # -- step 3: dual (annealed) -------------------------------------------------------------
+    p_h = _hand_world(st, d, body_index, p_h_local)
+    r = (p_h - target) * maskf
+    big = jnp.linalg.norm(state.lam, axis=-1, keepdims=True) > a.lambda_reset
+    lam = jnp.where(big & params.annealing, 0.0, state.lam + r)
+    lam = jnp.where(baseline, 0.0, lam)
+    dist = jnp.sum(jnp.linalg.norm(r, axis=-1)) / jnp.maximum(jnp.sum(mask), 1)
+    pen = _penetration(d)
+    new = AdmmState(data=d, p_o=p_o, n_o=n_o, p_h_local=p_h_local, lam=lam, x_qp=x_qp,
+                    frozen=state.frozen, last_dist=dist)
+    # Dexonomy's early stop (baseline): no more improvement and nothing penetrates.
+    stop = baseline & (state.last_dist - dist < a.baseline_tolerance) & (pen <= 0.0)
+    active = ~state.frozen & (it < params.iterations)
+    new = _select(active, new, state)
+    new = dataclasses.replace(new, frozen=state.frozen | (active & stop))
+    e2, _ = quality.metric_squared(new.p_o, new.n_o, mask, center, q.loop_mu, q.loop_mu_t,
+                                   q.loop_lb, q.loop_iterations, q.num_edges, x0=new.x_qp)
+    return new, (new.last_dist, jnp.sqrt(jnp.maximum(e2, 0.0)), _penetration(new.data))
+
+
+def _init_state(cfg: Config, st: _Static, mx, tensors, center, root_pos, root_quat, joints,
+                body_index, hand_points, object_points, mask):
+    d = mjx.make_data(mx)
+    r = st.root_qpos_adr
+    qpos = d.qpos.at[r:r + 3].set(root_pos).at[r + 3:r + 7].set(root_quat)
+    qpos = qpos.at[jnp.asarray(st.joint_qpos_adr)].set(joints)
+    d = d.replace(qpos=qpos, ctrl=joints,
+                  mocap_pos=d.mocap_pos.at[st.mocap_id].set(root_pos),
+                  mocap_quat=d.mocap_quat.at[st.mocap_id].set(root_quat))
+    d = mjx.forward(mx, d)
+    hit = geometry.closest_point(tensors, object_points)
+    # Cold-start QP once with the filter budget so the in-loop warm starts are accurate.
+    _, x0 = quality.metric_squared(hit.point, hit.normal, mask, center, cfg.quality.loop_mu,
+                                   cfg.quality.loop_mu_t, cfg.quality.loop_lb,
+                                   cfg.quality.filter_iterations, cfg.quality.num_edges,
+                                   warmup_iterations=cfg.quality.filter_warmup_iterations)
+    return AdmmState(data=d, p_o=hit.point, n_o=hit.normal, p_h_local=hand_points,
+                     lam=jnp.zeros_like(hand_points), x_qp=x0, frozen=jnp.zeros((), bool),
+                     last_dist=jnp.full((), jnp.inf))
+
+
+def _refine(cfg: Config, st: _Static, length: int, mx, tensors, center, params, root_pos,
+            root_quat, joints, body_index, hand_points, object_points, mask, required):
+    """jit(lax.scan(vmap(step))) over ``length`` iterations (``params.iterations`` of them
+    active); returns final states, traces and the GPU filter."""
+    init = jax.vmap(partial(_init_state, cfg, st, mx, tensors, center))
+    state = init(root_pos, root_quat, joints, body_index, hand_points, object_points, mask)
+    step = jax.vmap(lambda s, b, m, it: _step(cfg, st, mx, tensors, center, params, b, m, s, it),
+                    in_axes=(0, 0, 0, None))
+
+    def body(s, it):
+        return step(s, body_index, mask, it)
+
+    state, traces = jax.lax.scan(body, state, jnp.arange(length))
+    return state, traces, _gpu_filter(cfg, st, tensors, center, state, body_index, mask,
+                                      required)
+
+
+def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, mask, required):
+    """Cheap plausibility checks before CPU validation: MJX penetration depth, every required
+    group having a hand contact point within the contact tolerance of the surface (MJX reports
+    distances only for touching pairs, and mesh margins are not supported, so the mesh tensors
+    measure it), and the QP metric with the filter's friction at the realised contacts."""
+    def one(s, b, m, req):
+        d = s.data
+        pen = _penetration(d)
+        p_h = _hand_world(st, d, b, s.p_h_local)
+        hit = geometry.closest_point(tensors, p_h)
+        near = m & (hit.distance <= cfg.validate.contact_tolerance)
+        group = jnp.asarray(st.body_group)[b]
+        touched = jnp.stack([jnp.any(near & (group == g)) for g in range(st.num_groups)])
+        groups_ok = jnp.all(jnp.where(req, touched, True))
+        e, _, ok = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality)
+        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
+        gpu_pass = finite & (pen <= cfg.admm.gpu_max_penetration) & groups_ok & ok
+        return e, pen, groups_ok, gpu_pass
+    return jax.vmap(one)(state, body_index, mask, required)
+
+
+# ---------------------------------------------------------------------------------------------
+# the refiner
+
+
+class Refiner:
+    """Compiles the ADMM program once per hand (and batch shape) and refines any object.
+
+    ``refine(obj, cands, required)`` takes a :class:`~mjx_graspadmm.assets.objects.ScaledObject`
+    (its ``gpu_pieces`` and ``tensors``), :class:`~mjx_graspadmm.init.Candidates` and the
+    (B, G) required-group mask; returns a :class:`RefineResult`.
+    """
+
+    def __init__(self, hand: HandAsset, cfg: Config, template_pieces=None):
+        self.hand, self.cfg = hand, cfg
+        if template_pieces is None:  # any object works: a cube in P pieces
+            cube = np.array([[x, y, z] for x in (-.03, .03) for y in (-.03, .03)
+                             for z in (-.03, .03)])
+            template_pieces = [cube * (1 - 0.01 * i) for i in range(cfg.objects.num_pieces)]
+        self.scene = build_optimisation_scene(hand, template_pieces, cfg.scene,
+                                              cfg.objects.gpu_max_hull_vertices)
+        m = self.scene.model
+        self.base = mjx.put_model(m, impl=cfg.scene.mjx_impl)
+        group_names = tuple(hand.groups)
+        link_geom, link_kind = [], []
+        for b in hand.body_names:
+            bid = m.body(b).id
+            geoms = [g for g in np.nonzero(m.geom_bodyid == bid)[0] if is_collision_geom(m, g)
+                     and int(m.geom_type[g]) in _KIND_CODES]
+            g = geoms[0] if geoms else int(self.scene.hand_geoms[0])
+            link_geom.append(int(g))
+            link_kind.append(_KIND_CODES.get(int(m.geom_type[g]), 1))
+        body_group = [group_names.index(hand.group_of_body(b))
+                      if hand.group_of_body(b) is not None else -1 for b in hand.body_names]
+        self.static = _Static(
+            root_qpos_adr=self.scene.root_qpos_adr,
+            joint_qpos_adr=tuple(int(i) for i in self.scene.joint_qpos_adr),
+            mocap_id=self.scene.mocap_id,
+            hand_body_ids=tuple(int(m.body(b).id) for b in hand.body_names),
+            link_geom=tuple(link_geom), link_kind=tuple(link_kind),
+            body_group=tuple(body_group), num_groups=len(group_names))
+        self.group_names = group_names
+        # The scan length is the larger of the two modes' iteration counts, so ADMM variants
+        # and the fixed-contact baseline share one compiled program.
+        length = max(cfg.admm.iterations, cfg.admm.baseline_iterations)
+        self._program = jax.jit(partial(_refine, cfg, self.static, length))
+
+    def model_for(self, obj) -> mjx.Model:
+        # Padded pieces (mask False) are tiny tetrahedra inside the object: harmless to collide.
+        pieces = [np.asarray(p) for p in obj.gpu_pieces]
+        return object_model(self.base, self.scene.object_geoms, pieces,
+                            self.cfg.objects.gpu_max_hull_vertices)
+
+    def refine(self, obj, cands, required, params: AdmmParams | None = None) -> RefineResult:
+        """Refine ``cands`` on ``obj``; ``params`` overrides the mode (default: the config's)."""
+        params = AdmmParams.from_config(self.cfg) if params is None else params
+        mx = self.model_for(obj)
+        tensors = obj.tensors.to_jax()
+        center = jnp.asarray(obj.center_of_mass, jnp.float32)
+        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        state, traces, filt = self._program(
+            mx, tensors, center, params, f32(cands.root_pos), f32(cands.root_quat), f32(cands.joints),
+            jnp.asarray(cands.body_index, jnp.int32), f32(cands.hand_points),
+            f32(cands.object_points), jnp.asarray(cands.mask, bool), jnp.asarray(required, bool))
+        e, pen, groups_ok, gpu_pass = (np.asarray(x) for x in filt)
+        d = state.data
+        r = self.static.root_qpos_adr
+        qpos = np.asarray(d.qpos)
+        return RefineResult(
+            root_pos=qpos[:, r:r + 3], root_quat=qpos[:, r + 3:r + 7],
+            joints=qpos[:, list(self.static.joint_qpos_adr)],
+            hand_points=np.asarray(state.p_h_local), object_points=np.asarray(state.p_o),
+            object_normals=np.asarray(state.n_o), mask=np.asarray(cands.mask),
+            body_index=np.asarray(cands.body_index), template=np.asarray(cands.template),
+            metric=e, penetration=pen, groups_ok=groups_ok, gpu_pass=gpu_pass,
+            residual_trace=np.asarray(traces[0]), metric_trace=np.asarray(traces[1]),
+            penetration_trace=np.asarray(traces[2]))

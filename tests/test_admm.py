@@ -1,0 +1,163 @@
+"""The ADMM refiner on MJX (CPU, B = 32): modes, convergence, no NaN, one compile per hand,
+and the MJX hand step against CPU MuJoCo. One Refiner (one compile) is shared by all tests."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mjx_graspadmm import admm, init
+from mjx_graspadmm.assets.hands import load_hand
+from mjx_graspadmm.assets.procedural import builtin_objects
+from mjx_graspadmm.assets.templates import load_templates, stack_templates
+from mjx_graspadmm.config import load_config
+from mjx_graspadmm.scene import build_optimisation_scene
+
+# B = 64 hangs in XLA:CPU (jax 0.10.2: every thread blocked after compile); 32 runs.
+B = 32
+CFG = load_config(None, ["admm.iterations=12", "admm.baseline_iterations=12",
+                         "init.hypotheses=512", f"init.attempts={B}", "init.align_steps=60"])
+
+
+@pytest.fixture(scope="module")
+def setup():
+    hand = load_hand("allegro_right")
+    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    frames = init.template_frames(hand, templates)
+    objs = {o.name: o for o in builtin_objects(CFG.objects)}
+    refiner = admm.Refiner(hand, CFG)
+    return hand, templates, frames, objs, refiner
+
+
+def _candidates(setup, name, size=0.1, seed=0):
+    hand, templates, frames, objs, _ = setup
+    obj = objs[name].scaled(size)
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, 128, seed)
+    c = init.initialise(obj.tensors.to_jax(), frames, sp, sn,
+                        jnp.asarray(obj.center_of_mass, jnp.float32), jax.random.PRNGKey(seed),
+                        CFG.init, CFG.quality)
+    c = init.with_hand_points(c, templates)
+    return obj, c, templates.required[np.asarray(c.template)]
+
+
+@pytest.fixture(scope="module")
+def runs(setup):
+    """The same initial candidates refined in four modes (one compiled program)."""
+    refiner = setup[4]
+    obj, c, req = _candidates(setup, "builtin_mug")
+    base = admm.AdmmParams.from_config(CFG)
+    modes = {
+        "admm": base,
+        "rho_inf": dataclasses.replace(base, rho=jnp.float32(np.inf)),
+        "rho_0": dataclasses.replace(base, rho=jnp.float32(0.0)),
+        "fixed_contact": dataclasses.replace(base, baseline=jnp.bool_(True)),
+    }
+    return obj, c, {k: refiner.refine(obj, c, req, p) for k, p in modes.items()}
+
+
+def test_admm_lowers_metric_and_residual(runs):
+    _, c, res = runs
+    a, inf = res["admm"], res["rho_inf"]
+    e0 = a.metric_trace[0].mean()
+    # Observed on this set (mug, 64 candidates, 12 iterations): rho=1e3 ends below both the
+    # initialisation and rho=inf in mean loop metric e; asserted with no margin to spare
+    # beyond the ordering itself.
+    assert a.metric_trace[-1].mean() < e0
+    assert a.metric_trace[-1].mean() < inf.metric_trace[-1].mean()
+    # The hand follows its targets: mean residual |p_h - p_o'| falls by more than half within
+    # 12 iterations (observed: 2.3 mm at the end, some candidates blocked by contact).
+    assert a.residual_trace[-1].mean() < 0.5 * a.residual_trace[0].mean()
+    assert a.residual_trace[-1].mean() < 3e-3
+
+
+def test_mode_extremes(runs):
+    _, c, res = runs
+    inf, zero = res["rho_inf"], res["rho_0"]
+    # rho = inf: object targets exactly unchanged (they start at the closest surface points).
+    start = np.asarray(init.geometry.closest_point(runs[0].tensors.to_jax(),
+                                                   jnp.asarray(c.object_points)).point)
+    assert np.array_equal(inf.object_points, start)
+    # rho = 0: the hand stays where it started.
+    np.testing.assert_allclose(zero.joints, np.asarray(c.joints), atol=1e-6)
+    np.testing.assert_allclose(zero.root_pos, np.asarray(c.root_pos), atol=1e-6)
+    # fixed-contact baseline: hand points never slide on their links.
+    np.testing.assert_array_equal(res["fixed_contact"].hand_points, np.asarray(c.hand_points))
+
+
+def test_no_nan_with_bad_candidates(setup, runs):
+    obj, c, res = runs
+    refiner = setup[4]
+    rng = np.random.default_rng(0)
+    bad = dataclasses.replace(
+        c,
+        root_pos=np.asarray(c.root_pos).copy(),
+        joints=np.asarray(c.joints).copy())
+    bad.root_pos[:4] = 0.0                                   # hand root inside the object
+    bad.root_pos[4:8] += rng.normal(0, 0.5, (4, 3))          # far away
+    bad.joints[8:12] = rng.uniform(-3, 3, (4, 16))           # beyond joint limits
+    out = refiner.refine(obj, bad, np.asarray(res["admm"].gpu_pass)[:, None]
+                         .repeat(len(setup[0].groups), 1) & False)
+    for f in ("root_pos", "root_quat", "joints", "object_points", "metric"):
+        assert np.all(np.isfinite(getattr(out, f))), f
+    assert np.all(np.isfinite(out.residual_trace)) and np.all(np.isfinite(out.metric_trace))
+    assert not out.gpu_pass[:4].any()  # deep penetration never passes the GPU filter
+
+
+def test_one_compile_serves_every_object(setup, runs):
+    refiner = setup[4]
+    before = refiner._program._cache_size()
+    obj, c, req = _candidates(setup, "builtin_box", size=0.08, seed=1)
+    refiner.refine(obj, c, req)
+    obj, c, req = _candidates(setup, "builtin_torus", size=0.14, seed=2)
+    refiner.refine(obj, c, req)
+    assert refiner._program._cache_size() == before == 1
+
+
+def test_mjx_hand_step_matches_cpu_mujoco(setup):
+    """Same start (hand clear of the object), controls and applied forces: joints after S
+    substeps agree within 1e-3 rad between MJX and CPU MuJoCo."""
+    hand, _, _, objs, refiner = setup
+    obj = objs["builtin_box"].scaled(0.1)
+    mx = refiner.model_for(obj)
+    scene = build_optimisation_scene(
+        hand, [p for p, k in zip(obj.gpu_pieces, obj.gpu_piece_mask) if k], CFG.scene)
+    m = scene.model
+    rng = np.random.default_rng(3)
+    n = 4
+    qpos = np.stack([scene.qpos_for(np.array([0.25, 0, 0]), np.array([1.0, 0, 0, 0]),
+                                    rng.uniform(0.1, 0.8, 16)) for _ in range(n)])
+    ctrl = qpos[:, scene.joint_qpos_adr] + rng.normal(0, 0.2, (n, 16))
+    qfrc = np.zeros((n, m.nv))
+    qfrc[:, 6:] = rng.normal(0, 0.05, (n, 16))
+
+    @jax.jit
+    def mjx_run(qpos, ctrl, qfrc):
+        def one(q, u, f):
+            d = mjx.make_data(mx).replace(qpos=q, ctrl=u, qfrc_applied=f)
+            d = d.replace(mocap_pos=d.mocap_pos.at[0].set(q[:3]),
+                          mocap_quat=d.mocap_quat.at[0].set(q[3:7]))
+            d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
+                                length=CFG.admm.substeps)
+            return d.qpos
+        return jax.vmap(one)(qpos, ctrl, qfrc)
+
+    got = np.asarray(mjx_run(jnp.asarray(qpos, jnp.float32), jnp.asarray(ctrl, jnp.float32),
+                             jnp.asarray(qfrc, jnp.float32)))
+    d = mujoco.MjData(m)
+    worst = 0.0
+    for i in range(n):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos[i]
+        d.ctrl[:] = ctrl[i]
+        d.qfrc_applied[:] = qfrc[i]
+        d.mocap_pos[0], d.mocap_quat[0] = qpos[i, :3], qpos[i, 3:7]
+        mujoco.mj_step(m, d, CFG.admm.substeps)
+        worst = max(worst, np.abs(d.qpos[scene.joint_qpos_adr] -
+                                  got[i, scene.joint_qpos_adr]).max())
+    assert worst < 1e-3, worst
