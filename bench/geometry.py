@@ -11,11 +11,6 @@ sample, and merges ``{platform}.queries_per_s`` and ``max_distance_error_m`` int
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -25,21 +20,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                             text=True, check=True).stdout.strip()
-        return out or "uncommitted"
-    except Exception:
-        return "uncommitted"
-
-
-def _hardware(jax) -> str:
-    devs = jax.devices()
-    kinds = sorted({d.device_kind for d in devs})
-    return f"{len(devs)} x {', '.join(kinds)} ({jax.default_backend()}); host {platform.machine()}, " \
-           f"{os.cpu_count()} cpus"
+from bench._common import write_results  # noqa: E402
 
 
 def main(argv=None) -> dict:
@@ -50,7 +31,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--check", type=int, default=4096, help="queries checked against trimesh")
     ap.add_argument("--cache-dir", default="", help="object cache (default ~/.cache/mjx_graspadmm)")
-    ap.add_argument("--output", default=str(ROOT / "bench" / "results" / "geometry.json"))
     args = ap.parse_args(argv)
 
     import jax
@@ -104,24 +84,9 @@ def main(argv=None) -> dict:
           f"({args.queries} queries, {asset.name}, {n} faces, size {args.size} m)")
     print(f"max distance error vs trimesh/exhaustive on {m} queries: {err.max():.3e} m")
 
-    out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        res = json.loads(out.read_text()) if out.exists() else {}
-    except ValueError:
-        res = {}
-    figures = res.get("figures", {})
-    figures[f"{plat}.queries_per_s"] = qps
-    figures["max_distance_error_m"] = float(err.max())
-    figures[f"{plat}.hardware"] = _hardware(jax)
-    res.update({"command": "python bench/geometry.py " + " ".join(argv or sys.argv[1:]),
-                "commit": _commit(),
-                "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                "hardware": _hardware(jax), "figures": figures})
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(res, indent=2) + "\n")
-    os.replace(tmp, out)
-    return res
+    figures = {f"{plat}.queries_per_s": qps, "max_distance_error_m": float(err.max())}
+    print("wrote", write_results("geometry", plat, figures, backend))
+    return figures
 
 
 if __name__ == "__main__":

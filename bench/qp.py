@@ -11,11 +11,6 @@ error against Clarabel on a 1,000-problem sample.  Merges its figures into bench
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -28,34 +23,11 @@ sys.path.insert(0, str(ROOT))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
+from bench._common import hardware, write_results  # noqa: E402
 from mjx_graspadmm import quality as Q  # noqa: E402
 from mjx_graspadmm.config import QualityConfig  # noqa: E402
 
-RESULTS = ROOT / "bench" / "results" / "qp.json"
 M_MAX = 5
-
-
-def _hardware(backend: str) -> str:
-    if backend == "gpu":
-        return f"{jax.devices()[0].device_kind} x{jax.device_count()}"
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores"
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                             text=True, timeout=10)
-        return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "uncommitted"
-    except (OSError, subprocess.SubprocessError):
-        return "uncommitted"
 
 
 def _solver(mu, lb, iterations, warmup, cfg):
@@ -83,7 +55,6 @@ def main(argv=None):
     ap.add_argument("--filter-batch", type=int, default=0,
                     help="batch for the filter timing (0: --batch on gpu, 2048 on cpu, where "
                          "throughput is batch-independent and 16,384 x 1,500 iterations is slow)")
-    ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args(argv)
     cfg = QualityConfig()
     backend = jax.default_backend()
@@ -125,7 +96,7 @@ def main(argv=None):
         "agreement_at_1e-3": float(np.mean((e <= thr) == (e_ref <= thr))),
         "median_abs_error": float(np.median(np.abs(e - e_ref))),
     }
-    print(f"backend {backend} ({_hardware(backend)}), batch {B} x {M_MAX} contacts")
+    print(f"backend {backend} ({hardware(backend)}), batch {B} x {M_MAX} contacts")
     print(f"in-loop ({cfg.loop_iterations} it, warm): {t_loop * 1e3:.1f} ms/batch, "
           f"{figures[f'{key}.inloop_solves_per_s']:.4g} QPs/s")
     print(f"filter ({cfg.filter_iterations} it, {cfg.filter_warmup_iterations} warm-up, "
@@ -134,28 +105,7 @@ def main(argv=None):
     print(f"vs Clarabel on {S}: agreement_at_1e-3 {figures['agreement_at_1e-3']:.4f}, "
           f"median_abs_error {figures['median_abs_error']:.3g}, "
           f"p95 {np.percentile(np.abs(e - e_ref), 95):.3g}; Clarabel {t_ref * 1e3:.2f} ms/QP")
-    out = Path(args.out)
-    data = {}
-    if out.is_file():
-        try:
-            data = json.loads(out.read_text())
-        except json.JSONDecodeError:
-            data = {}
-    merged = dict(data.get("figures", {}))
-    merged.update(figures)
-    data.update({
-        "command": "python bench/qp.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "commit": _commit(),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "hardware": _hardware(backend),
-        "figures": merged,
-    })
-    data["command"] = data["command"].strip()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, out)
-    print(f"wrote {out}")
+    print("wrote", write_results("qp", key, figures, backend))
 
 
 if __name__ == "__main__":

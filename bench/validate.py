@@ -11,11 +11,8 @@ plus per-object GSR and the stage counts.
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,22 +25,11 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import numpy as np  # noqa: E402
 
+from bench._common import write_results  # noqa: E402
 from mjx_graspadmm import grasp_io  # noqa: E402
 from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
 from mjx_graspadmm.config import Config  # noqa: E402
 from mjx_graspadmm.validate import default_workers  # noqa: E402
-
-
-def _hardware() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores"
 
 
 def main(argv=None) -> dict:
@@ -51,7 +37,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"))
     ap.add_argument("--workers", type=int, default=0, help="0 = all cores")
     ap.add_argument("--limit", type=int, default=0, help="judge only the first N grasps")
-    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "validate.json"))
     args = ap.parse_args(argv)
     data = Path(args.data)
     workers = default_workers(args.workers)
@@ -84,27 +69,9 @@ def main(argv=None) -> dict:
         f"{tag}.validations_per_s": round(len(judged) / elapsed, 3),
         f"{tag}.workers": workers,
     }
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
-                                text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
-    out = Path(args.out)
-    result = {}
-    if out.is_file():
-        try:
-            result = json.loads(out.read_text())
-        except json.JSONDecodeError:
-            result = {}
-    result.update({"command": " ".join([Path(sys.executable).name] + sys.argv),
-                   "commit": commit,
-                   "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                   "hardware": _hardware()})
-    result.setdefault("figures", {}).update(figures)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(figures, indent=2))
-    return result
+    print("wrote", write_results("validate", tag, figures, "cpu"))
+    return figures
 
 
 if __name__ == "__main__":

@@ -79,10 +79,14 @@ def test_admm_lowers_metric_and_residual(runs):
 def test_mode_extremes(runs):
     _, c, res = runs
     inf, zero = res["rho_inf"], res["rho_0"]
-    # rho = inf: object targets exactly unchanged (they start at the closest surface points).
+    # rho = inf: object targets exactly unchanged. They start at the closest surface points of
+    # the initial targets (inside the compiled program; an eager recomputation differs by
+    # float32 rounding), which the fixed-contact baseline never moves either.
     start = np.asarray(init.geometry.closest_point(runs[0].tensors.to_jax(),
                                                    jnp.asarray(c.object_points)).point)
-    assert np.array_equal(inf.object_points, start)
+    assert np.array_equal(inf.object_points, res["fixed_contact"].object_points)
+    np.testing.assert_allclose(inf.object_points, start, atol=1e-6)
+    assert np.abs(res["admm"].object_points - start).max() > 1e-4  # while ADMM moves them
     # rho = 0: the hand stays where it started.
     np.testing.assert_allclose(zero.joints, np.asarray(c.joints), atol=1e-6)
     np.testing.assert_allclose(zero.root_pos, np.asarray(c.root_pos), atol=1e-6)
