@@ -233,6 +233,9 @@ def test_missing_refiner_is_named(tmp_path, monkeypatch):
     from mjx_graspadmm.pipeline import PipelineError
     pipe = make_pipeline(tmp_path / "o", objects=builtin(("box",)), refine_fn=None)
     monkeypatch.setitem(sys.modules, "mjx_graspadmm.admm", None)  # as if admm.py were absent
+    # ... also when an earlier test imported it (the package then holds it as an attribute)
+    import mjx_graspadmm
+    monkeypatch.delattr(mjx_graspadmm, "admm", raising=False)
     with pytest.raises(PipelineError, match="refiner"):
         pipe.run()
     assert not (tmp_path / "o").exists()
