@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from bench._common import hardware, write_results  # noqa: E402
+from bench._common import hardware, median_time, write_results  # noqa: E402
 from mjx_graspadmm import quality as Q  # noqa: E402
 from mjx_graspadmm.config import QualityConfig  # noqa: E402
 
@@ -35,16 +35,6 @@ def _solver(mu, lb, iterations, warmup, cfg):
         G = Q.grasp_matrix(p, n, c, mu, 0.0, cfg.num_edges)
         return Q.solve_qp(G, mask, lb, iterations, x0=x0, warmup_iterations=warmup)
     return jax.jit(jax.vmap(one))
-
-
-def _time(fn, args, repeats):
-    jax.block_until_ready(fn(*args))  # compile + warm-up
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
 
 
 def main(argv=None):
@@ -69,13 +59,13 @@ def main(argv=None):
     # in-loop: warm start from the solution of a 1 mm-perturbed problem (as in the ADMM loop)
     loop = _solver(cfg.loop_mu, cfg.loop_lb, cfg.loop_iterations, cfg.loop_warmup_iterations, cfg)
     x_prev = loop(pts + 1e-3, nrm, msk, ctr, jnp.zeros((B, M_MAX, K), jnp.float32)).x
-    t_loop = _time(loop, (pts, nrm, msk, ctr, x_prev), args.repeats)
+    t_loop = median_time(loop, pts, nrm, msk, ctr, x_prev, repeats=args.repeats)
     filt = _solver(cfg.filter_mu, cfg.filter_lb, cfg.filter_iterations,
                    cfg.filter_warmup_iterations, cfg)
     Bf = args.filter_batch or (B if backend == "gpu" else min(B, 2048))
     x_cold = jnp.zeros((Bf, M_MAX, K), jnp.float32)
-    t_filt = _time(filt, (pts[:Bf], nrm[:Bf], msk[:Bf], ctr[:Bf], x_cold),
-                   max(1, args.repeats // 2))
+    t_filt = median_time(filt, pts[:Bf], nrm[:Bf], msk[:Bf], ctr[:Bf], x_cold,
+                         repeats=max(1, args.repeats // 2))
 
     # accuracy on a smaller sample of mixed problems (2-5 contacts), filter settings
     S = args.sample

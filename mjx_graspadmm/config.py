@@ -339,20 +339,26 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return parts[0], parts[1], value
 
 
+def read_yaml(path: str | os.PathLike, error: type[Exception], label: str) -> Any:
+    """The parsed YAML file at ``path``; a missing file or invalid YAML raises ``error`` with a
+    message that starts with ``label`` and the path (configs, hand specs, templates)."""
+    p = Path(path)
+    if not p.is_file():
+        raise error(f"{label} {p}: file not found")
+    try:
+        return yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise error(f"{label} {p}: invalid YAML ({exc})") from exc
+
+
 def load_config(path: str | os.PathLike | None = None,
                 overrides: Sequence[str] = ()) -> Config:
     """Defaults, then the YAML file at ``path`` (if any), then ``section.key=value`` overrides."""
     cfg = Config()
     _check_semantics(cfg, "defaults")
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"config file {p}: not found")
-        try:
-            data = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"config file {p}: invalid YAML ({exc})") from exc
-        cfg = _apply(cfg, data, f"config file {p}")
+        data = read_yaml(path, ConfigError, "config file") or {}
+        cfg = _apply(cfg, data, f"config file {Path(path)}")
     for text in overrides:
         sec, key, value = parse_override(text)
         cfg = _apply(cfg, {sec: {key: value}}, f"override {text!r}")

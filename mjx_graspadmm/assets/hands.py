@@ -17,7 +17,7 @@ from typing import Mapping
 
 import mujoco
 import numpy as np
-import yaml
+from mjx_graspadmm.config import read_yaml
 
 SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
 HANDS_DIR = SCENES_DIR / "hands"
@@ -111,12 +111,7 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
     if spec is None:
         raise HandError("load_hand: give a hand name or a spec path")
     spec_path = Path(spec).resolve()
-    if not spec_path.is_file():
-        raise HandError(f"hand spec {spec_path}: file not found")
-    try:
-        raw = yaml.safe_load(spec_path.read_text())
-    except yaml.YAMLError as exc:
-        raise HandError(f"hand spec {spec_path}: invalid YAML ({exc})") from exc
+    raw = read_yaml(spec_path, HandError, "hand spec")
     if not isinstance(raw, dict):
         raise HandError(f"hand spec {spec_path}: expected a mapping")
 

@@ -30,6 +30,7 @@ import numpy as np
 import yaml
 
 from mjx_graspadmm.assets.hands import SCENES_DIR, HandAsset, is_collision_geom, primitive_sdf
+from mjx_graspadmm.config import read_yaml
 
 CATEGORIES = ("fingertip", "power", "intermediate", "precision")
 TEMPLATES_DIR = SCENES_DIR / "templates"
@@ -179,14 +180,8 @@ def parse_template(raw: Mapping, hand: HandAsset, source: str) -> Template:
 
 
 def load_template(path: str | Path, hand: HandAsset) -> Template:
-    path = Path(path)
-    if not path.is_file():
-        raise TemplateError(f"template {path}: file not found")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise TemplateError(f"template {path}: invalid YAML ({exc})") from exc
-    return parse_template(raw, hand, str(path))
+    raw = read_yaml(path, TemplateError, "template")
+    return parse_template(raw, hand, str(Path(path)))
 
 
 def load_templates(hand: HandAsset, folder: str | Path | None = None,
@@ -307,10 +302,7 @@ def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
     out = []
     for path in sorted(anno_dir.glob("*.yaml")):
         source = str(path)
-        try:
-            raw = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise TemplateError(f"template {path}: invalid YAML ({exc})") from exc
+        raw = read_yaml(path, TemplateError, "template")
         if not isinstance(raw, Mapping) or "qpos" not in raw or "contact" not in raw:
             _fail(source, "(file)", "expected 'qpos' and 'contact'")
         q = np.asarray(raw["qpos"], dtype=np.float64)
