@@ -48,7 +48,7 @@ def main(argv=None):
     backend = jax.default_backend()
     batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
-                             f"admm.substeps={args.substeps}", "init.attempts=512"])
+                             f"admm.substeps={args.substeps}"])
     hand = load_hand("allegro_right")
     templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
     frames = init.template_frames(hand, templates)
