@@ -274,7 +274,10 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
         per_contact = jnp.where(mask, hit.distance, 0.0)
         return hit.point, hit.normal, per_contact, dist, misalign, depth, e
 
-    obj_p, obj_n, per_contact, dist, misalign, depth, e = jax.vmap(evaluate)(R, trans, t_idx)
+    # Chunked: each hypothesis queries ~150 covering spheres x 256 candidate triangles, which
+    # vmapped over 8,192 hypotheses at once would materialise ~28 GB.
+    obj_p, obj_n, per_contact, dist, misalign, depth, e = jax.lax.map(
+        lambda args: evaluate(*args), (R, trans, t_idx), batch_size=min(H, 512))
     sane = jnp.all(jnp.isfinite(R), axis=(1, 2)) & jnp.all(jnp.isfinite(trans), axis=1)
     aligned = (dist <= cfg.max_alignment_distance) & (misalign <= cfg.max_normal_misalignment)
     free = depth <= cfg.max_penetration
