@@ -44,15 +44,19 @@ def main(argv=None):
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config overrides (e.g. objects.gpu_max_hull_vertices=64)")
+    ap.add_argument("--label", default="",
+                    help="figures go under <backend>.<label>.* (default: <backend>.*)")
     args = ap.parse_args(argv)
     backend = jax.default_backend()
     batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
-                             f"admm.substeps={args.substeps}"])
+                             f"admm.substeps={args.substeps}", *args.set])
     hand = load_hand("allegro_right")
     templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
     frames = init.template_frames(hand, templates)
-    obj = builtin_object("mug").scaled(0.1)
+    obj = builtin_object("mug", cfg.objects).scaled(0.1)
     sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
     tensors = obj.tensors.to_jax()
     com = jnp.asarray(obj.center_of_mass, jnp.float32)
@@ -112,18 +116,23 @@ def main(argv=None):
         print(f"B={B}: {total:.2f} s/batch, {B / total:.1f} refined candidates/s; split "
               + ", ".join(f"{k} {v:.2f}s" for k, v in splits[str(B)].items())
               + f"; gpu_pass {np.mean(res.gpu_pass):.2f}")
-    best = max(by_batch, key=by_batch.get)
-    figures = {f"{backend}.refined_candidates_per_s": by_batch[best],
-               f"{backend}.by_batch": by_batch, f"{backend}.split": splits[best],
-               f"{backend}.split_by_batch": splits,
-               f"{backend}.settings": {"iterations": args.iterations, "substeps": args.substeps,
-                                       "mjx_max_geom_pairs": cfg.scene.mjx_max_geom_pairs,
-                                       "mjx_max_contact_points": cfg.scene.mjx_max_contact_points,
-                                       "pieces": cfg.objects.num_pieces,
-                                       "hull_vertices": cfg.objects.gpu_max_hull_vertices,
-                                       "impl": cfg.scene.mjx_impl}}
-    print("wrote", write_results("admm", backend, figures, backend))
+        report(backend, args, cfg, by_batch, splits)
 
+
+def report(backend, args, cfg, by_batch, splits):
+    """Write the figures so far (after every batch: a run cut short keeps what it measured)."""
+    key = f"{backend}.{args.label}" if args.label else backend
+    best = max(by_batch, key=by_batch.get)
+    figures = {f"{key}.refined_candidates_per_s": by_batch[best],
+               f"{key}.by_batch": dict(by_batch), f"{key}.split": splits[best],
+               f"{key}.split_by_batch": dict(splits),
+               f"{key}.settings": {"iterations": args.iterations, "substeps": args.substeps,
+                                   "mjx_max_geom_pairs": cfg.scene.mjx_max_geom_pairs,
+                                   "mjx_max_contact_points": cfg.scene.mjx_max_contact_points,
+                                   "pieces": cfg.objects.num_pieces,
+                                   "hull_vertices": cfg.objects.gpu_max_hull_vertices,
+                                   "impl": cfg.scene.mjx_impl}}
+    print("wrote", write_results("admm", backend, figures, backend), flush=True)
 
 if __name__ == "__main__":
     main()

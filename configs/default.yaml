@@ -4,7 +4,7 @@
 objects:
   sizes: [0.05, 0.08, 0.11, 0.14, 0.17, 0.2]
   num_pieces: 16
-  gpu_max_hull_vertices: 32
+  gpu_max_hull_vertices: 64
   cpu_max_hull_vertices: 64
   max_faces: 2048
   grid_resolution: 24
@@ -35,6 +35,7 @@ scene:
   mjx_max_geom_pairs: 8
   mjx_max_contact_points: 32
   mjx_impl: jax
+  mjx_object_inflation: 0.001
 
 init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
   max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0,
@@ -42,7 +43,7 @@ init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, a
 
 admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0, annealing: true,
   lambda_reset: 0.02, contact_distance: 0.001, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
-  baseline_iterations: 20, baseline_tolerance: 0.0001, batch_size: 1024}
+  baseline_iterations: 20, baseline_tolerance: 0.0001, batch_size: 1024, gpu_max_penetration: 0.0003}
 
 validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duration: 2.0, max_translation: 0.05,
   max_rotation_deg: 15.0, squeeze_gain: 10.0, pregrasp_margin: 0.045, pregrasp_steps: 20, pregrasp_waypoints: 10,

@@ -93,6 +93,30 @@ def convex_piece(vertices: np.ndarray, max_vertices: int):
     return centre, float(np.linalg.norm(verts, axis=1).max()), mesh
 
 
+def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
+    """Hull vertices moved out so every face plane moves out by at least ``distance`` (m).
+
+    MJX rejects geom margins on meshes; inflating the collision hulls by the contact distance
+    plays the margin's part: the soft contact settles ``distance`` outside the true piece, so the
+    small penetration a soft contact needs stays outside the object of the CPU validation.
+    Each hull vertex moves along the mean normal of its faces, scaled so that its least-aligned
+    face still moves by ``distance`` (capped at 4x, for needle-sharp vertices).
+    """
+    pts = np.asarray(vertices, np.float64)
+    if distance <= 0:
+        return pts
+    hull = ConvexHull(pts)
+    normals = hull.equations[:, :3]
+    out = []
+    for v in hull.vertices:
+        faces = np.nonzero(np.any(hull.simplices == v, axis=1))[0]
+        n = normals[faces].sum(0)
+        n /= np.linalg.norm(n)
+        cos = float(np.clip((normals[faces] @ n).min(), 0.25, 1.0))
+        out.append(pts[v] + n * distance / cos)
+    return np.asarray(out)
+
+
 def object_model(base: mjx.Model, object_geoms: np.ndarray, pieces, max_vertices: int):
     """``base`` with its object pieces replaced by ``pieces`` (list of (V_i, 3) arrays, metres,
     object frame). Shapes never change, so jitted functions of the model do not recompile."""
@@ -200,27 +224,33 @@ def _hand_world(st: _Static, d: mjx.Data, body_index, local):
     return d.xpos[bid] + jnp.einsum("mij,mj->mi", d.xmat[bid], local)
 
 
-def _penetration(d: mjx.Data):
-    """Deepest hand-object penetration (m); MJX marks separated pairs with a positive dist."""
+def _penetration(d: mjx.Data, inflation: float):
+    """Deepest hand-object penetration (m) into the real pieces: MJX collides against hulls
+    inflated by ``inflation`` (see :func:`inflate_hull`), and marks separated pairs with a
+    positive dist."""
     dist = d._impl.contact.dist
-    return jnp.maximum(-jnp.min(dist), 0.0) if dist.shape[0] else jnp.zeros(())
+    return jnp.maximum(-jnp.min(dist) - inflation, 0.0) if dist.shape[0] else jnp.zeros(())
 
 
 @partial(jax.tree_util.register_dataclass,
-         data_fields=["rho", "annealing", "baseline", "iterations"], meta_fields=[])
+         data_fields=["rho", "annealing", "baseline", "iterations", "filter_mu"], meta_fields=[])
 @dataclasses.dataclass(frozen=True)
 class AdmmParams:
     """The refinement mode as traced values, so every mode shares one compiled program.
 
-    rho (): penalty (``inf`` freezes the object targets, 0 leaves the hand in place);
-    annealing (): dual reset on/off; baseline (): Dexonomy's fixed-contact refinement;
-    iterations (): iterations actually run (<= the compiled scan length).
+    Each field is a scalar (one mode for the batch) or has shape (B,) (a mode per candidate, so
+    a benchmark can refine several methods in one batch):
+    rho: penalty (``inf`` freezes the object targets, 0 leaves the hand in place);
+    annealing: dual reset on/off; baseline: Dexonomy's fixed-contact refinement;
+    iterations: iterations actually run (<= the compiled scan length);
+    filter_mu: tangential friction of the GPU filter's QP (the low-friction benchmark varies it).
     """
 
     rho: jax.Array
     annealing: jax.Array
     baseline: jax.Array
     iterations: jax.Array
+    filter_mu: jax.Array
 
     @staticmethod
     def from_config(cfg: Config) -> "AdmmParams":
@@ -228,11 +258,50 @@ class AdmmParams:
         baseline = a.mode == "fixed_contact"
         iters = a.baseline_iterations if baseline else a.iterations
         return AdmmParams(rho=jnp.float32(a.rho), annealing=jnp.bool_(a.annealing),
-                          baseline=jnp.bool_(baseline), iterations=jnp.int32(iters))
+                          baseline=jnp.bool_(baseline), iterations=jnp.int32(iters),
+                          filter_mu=jnp.float32(cfg.quality.filter_mu))
+
+    @staticmethod
+    def stack(params: "list[AdmmParams]", counts) -> "AdmmParams":
+        """Per-candidate params: ``counts[i]`` candidates in mode ``params[i]``, in order."""
+        return jax.tree_util.tree_map(
+            lambda *xs: jnp.concatenate([jnp.broadcast_to(jnp.asarray(x), (int(c),))
+                                         for x, c in zip(xs, counts)]), *params)
+
+    def per_candidate(self, n: int) -> "AdmmParams":
+        return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x), (n,)), self)
 
 
 def _select(flag, new, old):
     return jax.tree_util.tree_map(lambda n, o: jnp.where(flag, n, o), new, old)
+
+
+def object_step(cfg: Config, tensors, center, params: AdmmParams, mask, p_h, p_o, n_o, lam,
+                x_qp):
+    """Step 1 for one candidate: (p_o, n_o, x_qp) after one projected-gradient step of
+    ``e^2 + rho/2 |p_h - p_o' + lam|^2`` and re-projection onto the surface (shapes (m, 3),
+    (m, 3), (m, K)); unchanged for rho = inf and the baseline. Shared with the CPU-MuJoCo
+    implementation of the same algorithm (bench/throughput.py)."""
+    a, q = cfg.admm, cfg.quality
+    rho_inf = jnp.isinf(params.rho)
+    rho = jnp.where(rho_inf, 0.0, params.rho)
+    maskf = mask[:, None].astype(jnp.float32)
+
+    def objective(p):
+        hit = geometry.closest_point(tensors, p)
+        e2, x = quality.metric_squared(p, hit.normal, mask, center, q.loop_mu, q.loop_mu_t,
+                                       q.loop_lb, q.loop_iterations, q.num_edges,
+                                       x0=x_qp, warmup_iterations=q.loop_warmup_iterations)
+        target = p - a.contact_distance * jax.lax.stop_gradient(hit.normal)
+        aug = 0.5 * rho * jnp.sum(maskf * (p_h - target + lam) ** 2)
+        return e2 + aug, x
+
+    grad, x_new = jax.grad(objective, has_aux=True)(p_o)
+    grad = grad - jnp.sum(grad * n_o, -1, keepdims=True) * n_o   # tangent plane
+    grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
+    hit = geometry.closest_point(tensors, p_o - a.step_size * grad * maskf)
+    move = (mask & ~rho_inf & ~params.baseline)[:, None]
+    return jnp.where(move, hit.point, p_o), jnp.where(move, hit.normal, n_o), x_new
 
 
 def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, body_index, mask,
@@ -240,30 +309,13 @@ def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, bod
     """One ADMM (or fixed-contact) iteration for one candidate."""
     a, q = cfg.admm, cfg.quality
     baseline = params.baseline
-    rho_inf = jnp.isinf(params.rho)
-    rho = jnp.where(rho_inf, 0.0, params.rho)
     d = state.data
     maskf = mask[:, None].astype(jnp.float32)
     p_h = _hand_world(st, d, body_index, state.p_h_local)
 
     # -- step 1: object targets (off for rho = inf and for the baseline) ---------------------
-    def objective(p):
-        hit = geometry.closest_point(tensors, p)
-        e2, x = quality.metric_squared(p, hit.normal, mask, center, q.loop_mu, q.loop_mu_t,
-                                       q.loop_lb, q.loop_iterations, q.num_edges,
-                                       x0=state.x_qp, warmup_iterations=q.loop_warmup_iterations)
-        target = p - a.contact_distance * jax.lax.stop_gradient(hit.normal)
-        aug = 0.5 * rho * jnp.sum(maskf * (p_h - target + state.lam) ** 2)
-        return e2 + aug, x
-
-    grad, x_new = jax.grad(objective, has_aux=True)(state.p_o)
-    grad = grad - jnp.sum(grad * state.n_o, -1, keepdims=True) * state.n_o   # tangent plane
-    grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
-    hit = geometry.closest_point(tensors, state.p_o - a.step_size * grad * maskf)
-    move = (mask & ~rho_inf & ~baseline)[:, None]
-    p_o = jnp.where(move, hit.point, state.p_o)
-    n_o = jnp.where(move, hit.normal, state.n_o)
-    x_qp = x_new
+    p_o, n_o, x_qp = object_step(cfg, tensors, center, params, mask, p_h, state.p_o, state.n_o,
+                                 state.lam, state.x_qp)
     target = p_o - a.contact_distance * n_o
 
     # -- step 2: hand (off for rho = 0) ------------------------------------------------------
@@ -300,7 +352,7 @@ def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, bod
     lam = jnp.where(big & params.annealing, 0.0, state.lam + r)
     lam = jnp.where(baseline, 0.0, lam)
     dist = jnp.sum(jnp.linalg.norm(r, axis=-1)) / jnp.maximum(jnp.sum(mask), 1)
-    pen = _penetration(d)
+    pen = _penetration(d, cfg.scene.mjx_object_inflation)
     new = AdmmState(data=d, p_o=p_o, n_o=n_o, p_h_local=p_h_local, lam=lam, x_qp=x_qp,
                     frozen=state.frozen, last_dist=dist)
     # Dexonomy's early stop (baseline): no more improvement and nothing penetrates.
@@ -310,7 +362,8 @@ def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, bod
     new = dataclasses.replace(new, frozen=state.frozen | (active & stop))
     e2, _ = quality.metric_squared(new.p_o, new.n_o, mask, center, q.loop_mu, q.loop_mu_t,
                                    q.loop_lb, q.loop_iterations, q.num_edges, x0=new.x_qp)
-    return new, (new.last_dist, jnp.sqrt(jnp.maximum(e2, 0.0)), _penetration(new.data))
+    return new, (new.last_dist, jnp.sqrt(jnp.maximum(e2, 0.0)),
+                 _penetration(new.data, cfg.scene.mjx_object_inflation))
 
 
 def _init_state(cfg: Config, st: _Static, mx, tensors, center, root_pos, root_quat, joints,
@@ -340,36 +393,43 @@ def _refine(cfg: Config, st: _Static, length: int, mx, tensors, center, params, 
     active); returns final states, traces and the GPU filter."""
     init = jax.vmap(partial(_init_state, cfg, st, mx, tensors, center))
     state = init(root_pos, root_quat, joints, body_index, hand_points, object_points, mask)
-    step = jax.vmap(lambda s, b, m, it: _step(cfg, st, mx, tensors, center, params, b, m, s, it),
-                    in_axes=(0, 0, 0, None))
+    step = jax.vmap(lambda s, b, m, p, it: _step(cfg, st, mx, tensors, center, p, b, m, s, it),
+                    in_axes=(0, 0, 0, 0, None))
 
     def body(s, it):
-        return step(s, body_index, mask, it)
+        return step(s, body_index, mask, params, it)
 
     state, traces = jax.lax.scan(body, state, jnp.arange(length))
     return state, traces, _gpu_filter(cfg, st, tensors, center, state, body_index, mask,
-                                      required)
+                                      required, params.filter_mu)
 
 
-def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, mask, required):
+def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, mask, required,
+                filter_mu):
     """Cheap plausibility checks before CPU validation: MJX penetration depth, every required
     group having a hand contact point within the contact tolerance of the surface (MJX reports
     distances only for touching pairs, and mesh margins are not supported, so the mesh tensors
     measure it), and the QP metric with the filter's friction at the realised contacts."""
-    def one(s, b, m, req):
+    q = cfg.quality
+
+    def one(s, b, m, req, mu):
         d = s.data
-        pen = _penetration(d)
+        pen = _penetration(d, cfg.scene.mjx_object_inflation)
         p_h = _hand_world(st, d, b, s.p_h_local)
         hit = geometry.closest_point(tensors, p_h)
         near = m & (hit.distance <= cfg.validate.contact_tolerance)
         group = jnp.asarray(st.body_group)[b]
         touched = jnp.stack([jnp.any(near & (group == g)) for g in range(st.num_groups)])
         groups_ok = jnp.all(jnp.where(req, touched, True))
-        e, _, ok = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality)
+        e, _ = quality.metric(hit.point, hit.normal, m, center, mu, q.filter_mu_t, q.filter_lb,
+                              q.filter_iterations, q.num_edges,
+                              torsional=q.filter_mu_t > 0,
+                              warmup_iterations=q.filter_warmup_iterations)
+        ok = e <= q.filter_threshold
         finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
         gpu_pass = finite & (pen <= cfg.admm.gpu_max_penetration) & groups_ok & ok
         return e, pen, groups_ok, gpu_pass
-    return jax.vmap(one)(state, body_index, mask, required)
+    return jax.vmap(one)(state, body_index, mask, required, filter_mu)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -420,13 +480,16 @@ class Refiner:
 
     def model_for(self, obj) -> mjx.Model:
         # Padded pieces (mask False) are tiny tetrahedra inside the object: harmless to collide.
-        pieces = [np.asarray(p) for p in obj.gpu_pieces]
+        infl = self.cfg.scene.mjx_object_inflation
+        pieces = [inflate_hull(p, infl) if real else np.asarray(p)
+                  for p, real in zip(obj.gpu_pieces, obj.gpu_piece_mask)]
         return object_model(self.base, self.scene.object_geoms, pieces,
                             self.cfg.objects.gpu_max_hull_vertices)
 
     def refine(self, obj, cands, required, params: AdmmParams | None = None) -> RefineResult:
         """Refine ``cands`` on ``obj``; ``params`` overrides the mode (default: the config's)."""
         params = AdmmParams.from_config(self.cfg) if params is None else params
+        params = params.per_candidate(len(cands.root_pos))
         mx = self.model_for(obj)
         tensors = obj.tensors.to_jax()
         center = jnp.asarray(obj.center_of_mass, jnp.float32)

@@ -33,7 +33,7 @@ class ObjectConfig:
     # Fixed number of convex pieces P in the MJX optimisation scene (padded / merged to fit).
     num_pieces: int = 16
     # Hull-vertex budget per piece in the MJX scene (MuJoCo maxhullvert).
-    gpu_max_hull_vertices: int = 32
+    gpu_max_hull_vertices: int = 64
     # Hull-vertex budget per piece in the exact CPU validation scene.
     cpu_max_hull_vertices: int = 64
     # Surface triangles F of the padded mesh tensor (meshes are simplified to fit).
@@ -101,6 +101,9 @@ class SceneConfig:
     mjx_max_contact_points: int = 32
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).
     mjx_impl: str = "jax"
+    # MJX has no mesh margins: the object's collision hulls are inflated by this much (m) so
+    # the soft contacts settle just outside the real pieces (see admm.inflate_hull).
+    mjx_object_inflation: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -144,7 +147,7 @@ class AdmmConfig:
     batch_size: int = 1024
     # GPU filter after refinement: deepest MJX hand-object penetration allowed (m); the exact
     # CPU validation then requires none.
-    gpu_max_penetration: float = 2e-3
+    gpu_max_penetration: float = 3e-4
 
 
 @dataclass(frozen=True)
@@ -205,6 +208,15 @@ class RunConfig:
     overlap: bool = True
     # Progress bar on stderr.
     progress: bool = True
+    # Grasp pictures per object-size rendered into <output>/render after the run (0 = none).
+    render: int = 4
+    # Multi-host: "" = one process; else the jax.distributed coordinator "host:port". Each
+    # process takes objects[process_id::num_processes] and writes <output>/shard-<id>-of-<n>;
+    # `python -m mjx_graspadmm.merge <output>` joins the shards. num_processes / process_id
+    # <= 0 / < 0 are read from JAX_NUM_PROCESSES / JAX_PROCESS_ID.
+    coordinator: str = ""
+    num_processes: int = 0
+    process_id: int = -1
 
 
 @dataclass(frozen=True)

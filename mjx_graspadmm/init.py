@@ -321,3 +321,21 @@ def with_hand_points(cands: Candidates, templates: TemplateSet) -> Candidates:
     """Fill the link-frame hand contact points from the template set."""
     return dataclasses.replace(
         cands, hand_points=jnp.asarray(templates.points, jnp.float32)[cands.template])
+
+
+@jax.jit
+def random_hand_poses(tensors, cands: Candidates, center, key) -> Candidates:
+    """The "no initialisation" ablation (paper Table IV): each candidate's hand turned about the
+    object's centre by a uniformly random rotation, so it keeps its distance from the object and
+    its template pre-shape but loses the sampled alignment; targets become the closest surface
+    points of the rotated contacts. Shapes as ``cands``; ``valid`` is set True (no filter ran)."""
+    n = cands.root_pos.shape[0]
+    q = jax.random.normal(key, (n, 4))
+    q = q / jnp.linalg.norm(q, axis=-1, keepdims=True)           # uniform on SO(3)
+    R = jax.vmap(geometry.quat_to_mat)(q)
+    pos = center + jnp.einsum("nij,nj->ni", R, cands.root_pos - center)
+    quat = jax.vmap(geometry.quat_mul)(q, cands.root_quat)
+    moved = center + jnp.einsum("nij,nmj->nmi", R, cands.object_points - center)
+    hit = geometry.closest_point(tensors, moved)
+    return dataclasses.replace(cands, root_pos=pos, root_quat=quat, object_points=hit.point,
+                               object_normals=hit.normal, valid=jnp.ones_like(cands.valid))

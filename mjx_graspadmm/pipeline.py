@@ -65,7 +65,7 @@ DEMO_PROFILE = {
 # Settings that do not change any result (excluded from the resume fingerprint).
 NON_RESULT_KEYS = {("run", "log_level"), ("run", "devices"), ("run", "progress"),
                    ("run", "overlap"), ("run", "output"), ("validate", "workers"),
-                   ("objects", "cache_dir")}
+                   ("objects", "cache_dir"), ("run", "render"), ("run", "coordinator")}
 
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL")
 SCALES = ("auto", "full")
@@ -342,7 +342,9 @@ class Pipeline:
         from mjx_graspadmm.assets.hands import load_hand
         from mjx_graspadmm.assets.templates import load_templates, stack_templates
 
-        cfg = cfg or Config()
+        from mjx_graspadmm import distributed
+
+        cfg = distributed.resolve(cfg or Config())
         check_run_config(cfg)
         self.requested_cfg = cfg
         self.backend = jax.default_backend()
@@ -373,7 +375,7 @@ class Pipeline:
                 raise ConfigError(f"run.objects: {cfg.run.objects}: no objects found")
         self._refine_fn = refine_fn
         self.progress = cfg.run.progress if progress is None else progress
-        self.out = Path(cfg.run.output)
+        self.out = distributed.shard_output(cfg)  # run.output itself with one process
         self._lock = threading.RLock()
 
     # ------------------------------------------------------------------ stages
@@ -390,17 +392,20 @@ class Pipeline:
 
     def load_objects(self) -> list[ObjectEntry]:
         """Every object; one that cannot be read becomes a failed entry with the reason."""
+        from mjx_graspadmm.distributed import shard_slice
+
         if self._objects_given is not None:
             return [ObjectEntry(o.name, tuple(o.sources), o.content_hash, o)
-                    for o in self._objects_given]
+                    for o in shard_slice(self._objects_given, self.cfg)]
         if self._object_paths is None:
-            from mjx_graspadmm.assets.procedural import builtin_objects
+            from mjx_graspadmm.assets.procedural import BUILTIN, builtin_object
             return [ObjectEntry(o.name, tuple(o.sources), o.content_hash, o)
-                    for o in builtin_objects(self.cfg.objects)]
+                    for o in (builtin_object(n, self.cfg.objects)
+                              for n in shard_slice(BUILTIN, self.cfg))]
         from mjx_graspadmm.assets.objects import load_object
 
         out = []
-        for p in self._object_paths:
+        for p in shard_slice(self._object_paths, self.cfg):
             name = p.stem if p.is_file() else p.name
             try:
                 a = load_object(p, self.cfg.objects)
@@ -484,11 +489,12 @@ class Pipeline:
             out[k] = np.concatenate(parts_k, axis=axis)
         return out, errors
 
-    def validate(self, scaled, res: dict, errors: np.ndarray):
-        """Stage per candidate and the verdict arrays (numpy), CPU validation of survivors."""
+    def validate(self, scaled, res: dict, errors: np.ndarray, cfg: Config | None = None):
+        """Stage per candidate and the verdict arrays (numpy), CPU validation of survivors
+        (``cfg``: another validation setting, e.g. a lower friction; default the run's)."""
         from mjx_graspadmm.validate import Grasps, Validator
 
-        hand, cfg = self.hand, self.cfg
+        hand, cfg = self.hand, cfg or self.cfg
         n = len(res["root_pos"])
         nj, k = hand.num_joints, cfg.validate.pregrasp_waypoints
         G, nb = len(self.templates.group_names), len(hand.body_names)

@@ -41,11 +41,14 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
         jax.config.update("jax_compilation_cache_dir",
                           os.path.expanduser("~/.cache/mjx_graspadmm/jax"))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    from mjx_graspadmm import distributed
     from mjx_graspadmm.assets.hands import HandError
     from mjx_graspadmm.assets.templates import TemplateError
     from mjx_graspadmm.pipeline import Pipeline, PipelineError
 
     try:
+        cfg = distributed.resolve(cfg)
+        distributed.initialize(cfg)
         pipe = Pipeline(cfg, refine_fn=refine_fn)
         summary = pipe.run()
     except (ConfigError, HandError, TemplateError, PipelineError) as exc:
@@ -54,9 +57,27 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
     print(summary.table)
     print(f"dataset: {summary.output} ({summary.units_done}/{summary.units_total} object-sizes; "
           f"stats in stats.md / stats.json)")
+    if cfg.run.render > 0 and summary.units_done:
+        _render(summary.output, cfg.run.render)
     for name, reason in {**summary.objects_failed, **summary.units_failed}.items():
         print(f"failed: {name}: {reason}", file=sys.stderr)
     return 0 if summary.units_done else 1
+
+
+def _render(run_dir, per_unit: int) -> None:
+    """Grasp PNGs and convergence plots into RUN_DIR/render; a machine without an OpenGL
+    backend (EGL / OSMesa) gets a warning, never a failed run."""
+    try:
+        from mjx_graspadmm.render import render_run
+
+        info = render_run(run_dir, max_per_unit=per_unit)
+    except Exception as exc:  # noqa: BLE001 - pictures are optional, the dataset is written
+        info = {"images": [], "plot": None, "skipped": f"{type(exc).__name__}: {exc}"}
+    print(f"pictures: {len(info['images'])} grasp images, convergence plot "
+          f"{info['plot'] or 'none'} (in {run_dir}/render)")
+    if info["skipped"]:
+        log.warning("grasp images skipped (%s); run `python -m mjx_graspadmm.render %s` on a "
+                    "machine with EGL or OSMesa", info["skipped"], run_dir)
 
 
 if __name__ == "__main__":

@@ -94,6 +94,24 @@ def test_mode_extremes(runs):
     np.testing.assert_array_equal(res["fixed_contact"].hand_points, np.asarray(c.hand_points))
 
 
+def test_per_candidate_modes_match_separate_runs(setup, runs):
+    """Two modes in one batch (half ADMM, half rho = inf; the quality benchmark refines all
+    its methods this way) give the separate runs' poses within 1e-4 (float32 reassociation)."""
+    obj, c, res = runs
+    refiner = setup[4]
+    n = len(c.root_pos)
+    base = admm.AdmmParams.from_config(CFG)
+    mixed = admm.AdmmParams.stack([base, dataclasses.replace(base, rho=jnp.float32(np.inf))],
+                                  [n // 2, n - n // 2])
+    req = setup[1].required[np.asarray(c.template)]
+    out = refiner.refine(obj, c, req, mixed)
+    h = n // 2
+    np.testing.assert_allclose(out.joints[:h], res["admm"].joints[:h], atol=1e-4)
+    np.testing.assert_allclose(out.joints[h:], res["rho_inf"].joints[h:], atol=1e-4)
+    np.testing.assert_allclose(out.object_points[h:], res["rho_inf"].object_points[h:],
+                               atol=1e-6)
+
+
 def test_no_nan_with_bad_candidates(setup, runs):
     obj, c, res = runs
     refiner = setup[4]

@@ -71,3 +71,23 @@ def test_hand_inside_object_is_filtered(setup):
     # Every candidate kept as valid satisfies the penetration filter.
     c = _run(frames, box, 0)
     assert bool(jnp.all(jnp.where(c.valid, c.penetration <= CFG.max_penetration, True)))
+
+
+def test_random_hand_poses_keep_distance_and_lose_alignment(setup):
+    """The no-initialisation ablation: root distance to the centre kept within 1e-5 m, targets
+    on the surface (|p - closest(p)| <= 1e-6 m), and the rotations are spread (mean angle to the
+    original pose > 60 degrees; uniform SO(3) has mean 126 degrees)."""
+    _, _, frames, objs = setup
+    obj = objs["builtin_mug"]
+    c = _run(frames, obj, 0)
+    center = jnp.asarray(obj.center_of_mass, jnp.float32)
+    r = init.random_hand_poses(obj.tensors.to_jax(), c, center, jax.random.PRNGKey(5))
+    d0 = np.linalg.norm(np.asarray(c.root_pos - center), axis=1)
+    d1 = np.linalg.norm(np.asarray(r.root_pos - center), axis=1)
+    assert np.abs(d0 - d1).max() < 1e-5
+    again = init.geometry.closest_point(obj.tensors.to_jax(), r.object_points).point
+    assert float(jnp.abs(again - r.object_points).max()) <= 1e-6
+    dots = np.abs(np.sum(np.asarray(c.root_quat) * np.asarray(r.root_quat), axis=1))
+    angle = np.degrees(2 * np.arccos(np.clip(dots, 0, 1)))
+    assert angle.mean() > 60, angle.mean()
+    np.testing.assert_array_equal(np.asarray(r.joints), np.asarray(c.joints))

@@ -1,0 +1,265 @@
+"""The paper's Table I and Table IV: GraspADMM against Dexonomy's fixed-contact refinement and
+the ablations, from the same initialisations, on real objects.
+
+Per object-size: one Dexonomy-style initialisation (``attempts`` candidates), then every method
+refines its own copy of those candidates -- all methods in ONE batch of one compiled program
+(the mode is a per-candidate traced parameter, see ``admm.AdmmParams``) -- and the survivors of
+the GPU filter are validated on the CPU (six-disturbance test). ``no_init`` gets the same
+candidates turned about the object's centre by random rotations (``init.random_hand_poses``).
+
+Speed per method: its share of the refinement time (candidates / batch, the batch runs the
+longest mode's iteration count) plus its own validation time; the initialisation time is shared
+by every method and added to each.
+
+Writes ``bench/results/quality.json``: ``<backend>.admm_minus_baseline_gsr`` and per method
+``<backend>.methods.<name>.{gsr,osr,cdc,cln,pd,div,attempts_per_s,successes_per_s}``, and prints
+the table (our numbers and the paper's).
+
+    python bench/quality.py [--data ../shared/data] [--attempts 8] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+from bench._common import write_results  # noqa: E402
+
+# name -> (AdmmParams overrides, initialisation) in the paper's Table I / IV order.
+METHODS = {
+    "admm": ({}, "sampled"),                      # ours: rho = 1e3, annealing
+    "fixed_contact": ({"baseline": True}, "sampled"),  # Dexonomy's refinement
+    "rho_inf": ({"rho": math.inf}, "sampled"),
+    "rho_0": ({"rho": 0.0}, "sampled"),
+    "rho_1e2": ({"rho": 1e2}, "sampled"),
+    "rho_1e4": ({"rho": 1e4}, "sampled"),
+    "no_annealing": ({"annealing": False}, "sampled"),
+    "no_init": ({}, "random"),
+}
+
+# The paper's numbers (Allegro, fingertip templates, 5,697 DexGraspNet objects x 6 sizes;
+# PROTOCOL §7) -- a different object set, shown for orientation only.
+PAPER = {
+    "admm": {"GSR": 74.6, "OSR": 97.2, "CDC_mm": 0.17, "PD_mm": 0.0, "Div": 25.7},
+    "fixed_contact": {"GSR": 60.5, "OSR": 96.5, "CDC_mm": 0.21, "PD_mm": 0.0, "Div": 34.2},
+    "rho_inf": {"GSR": 62.6}, "rho_0": {"GSR": 17.8, "PD_mm": 4.95}, "rho_1e2": {"GSR": 73.5},
+    "rho_1e4": {"GSR": 59.3}, "no_init": {"GSR": 27.2},
+}
+
+QUICK = ["objects.sizes=[0.1]", "init.hypotheses=512", "init.surface_points=128",
+         "init.attempts=4"]
+
+
+def method_params(cfg, names):
+    import dataclasses as dc
+
+    import jax.numpy as jnp
+
+    from mjx_graspadmm.admm import AdmmParams
+
+    base = AdmmParams.from_config(dc.replace(cfg, admm=dc.replace(cfg.admm, mode="admm")))
+    out = []
+    for n in names:
+        over, _ = METHODS[n]
+        p = base
+        if over.get("baseline"):
+            p = dc.replace(p, baseline=jnp.bool_(True),
+                           iterations=jnp.int32(cfg.admm.baseline_iterations))
+        if "rho" in over:
+            p = dc.replace(p, rho=jnp.float32(over["rho"]))
+        if "annealing" in over:
+            p = dc.replace(p, annealing=jnp.bool_(over["annealing"]))
+        out.append(p)
+    return out
+
+
+def _concat(trees):
+    import jax
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *trees)
+
+
+def run_methods(pipe, objects, names, params, frictions=None, log=print):
+    """Refine and validate every method on every object-size of ``objects`` (ObjectEntry list).
+
+    ``params`` (one AdmmParams per method); ``frictions`` (optional, per method): validation
+    friction (tangential; torsional 0) and GPU/CPU filter friction of that method. Returns
+    ``(records per method, seconds per method, wall seconds)``.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_graspadmm import dataset as ds
+    from mjx_graspadmm import init
+    from mjx_graspadmm.admm import AdmmParams, Refiner
+    from mjx_graspadmm.pipeline import Unit
+
+    cfg = pipe.cfg
+    A, M = cfg.init.attempts, len(names)
+    if frictions is not None:
+        params = [dataclasses.replace(p, filter_mu=jnp.float32(mu))
+                  for p, mu in zip(params, frictions)]
+    stacked = AdmmParams.stack(params, [A] * M)
+    refiner = Refiner(pipe.hand, cfg)
+    pipe._refine_fn = lambda scaled, batch, required: refiner.refine(scaled, batch, required,
+                                                                     stacked)
+    val_cfgs = [cfg] * M
+    if frictions is not None:
+        val_cfgs = [dataclasses.replace(
+            cfg, scene=dataclasses.replace(cfg.scene, friction=mu, torsional_friction=0.0),
+            quality=dataclasses.replace(cfg.quality, filter_mu=mu, filter_mu_t=0.0))
+            for mu in frictions]
+    records = {n: [] for n in names}
+    seconds = {n: 0.0 for n in names}
+    units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes]
+    t_wall = time.time()
+
+    def validate(u, seed, scaled, big, res, errors, t_shared):
+        for i, n in enumerate(names):
+            sl = slice(i * A, (i + 1) * A)
+            part = jax.tree_util.tree_map(lambda x: x[sl], res)
+            cands = jax.tree_util.tree_map(lambda x: x[sl], big)
+            t0 = time.time()
+            v = pipe.validate(scaled, part, errors[sl], cfg=val_cfgs[i])
+            seconds[n] += time.time() - t0 + t_shared
+            arrays = pipe.unit_arrays(u, seed, scaled, cands, part, errors[sl], v)
+            records[n].extend(ds.unit_records(arrays))
+        done = sum(len(r) for r in records.values()) // M
+        log(f"{u.obj.name} size {u.size}: " + ", ".join(
+            f"{n} {sum(r['passed'] for r in records[n][-A:])}/{A}" for n in names)
+            + f"  ({done // A}/{len(units)} object-sizes, {time.time() - t_wall:.0f} s)")
+
+    with ThreadPoolExecutor(1) as pool:   # validation of unit i overlaps refinement of i+1
+        pending = None
+        for u in units:
+            t0 = time.time()
+            seed = ds.unit_seed(cfg.run.seed, u.obj.content_hash, u.size)
+            scaled = u.obj.asset.scaled(u.size)
+            cands = pipe.initialise(scaled, seed)
+            t_init = time.time() - t0
+            parts = []
+            for n in names:
+                if METHODS[n][1] == "random":
+                    parts.append(jax.tree_util.tree_map(np.asarray, init.random_hand_poses(
+                        scaled.tensors.to_jax(), cands,
+                        jnp.asarray(scaled.center_of_mass, jnp.float32),
+                        jax.random.PRNGKey(seed + 1))))
+                else:
+                    parts.append(cands)
+            big = _concat(parts)
+            t0 = time.time()
+            res, errors = pipe.refine(scaled, big)
+            t_shared = t_init + (time.time() - t0) / M
+            if pending is not None:
+                pending.result()
+            pending = pool.submit(validate, u, seed, scaled, big, res, errors, t_shared)
+        if pending is not None:
+            pending.result()
+    return records, seconds, time.time() - t_wall
+
+
+def figures_from(records, seconds):
+    from mjx_graspadmm import metrics
+
+    out = {}
+    for n, recs in records.items():
+        s = metrics.summarize(recs, seconds[n] or None)
+        out[n] = {"gsr": s["GSR"], "osr": s["OSR"], "cdc": s["CDC_mm"], "cln": s["CLN"],
+                  "pd": s["PD_mm"], "pd_self": s["PD_self_mm"], "div": s["Div"],
+                  "attempts": s["attempts"], "successes": s["successes"],
+                  "attempts_per_s": s.get("attempts_per_s", float("nan")),
+                  "successes_per_s": s.get("successes_per_s", float("nan"))}
+    return out
+
+
+def table(methods: dict, paper: dict | None = None) -> str:
+    def f(x, nd=1):
+        return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) \
+            else f"{x:.{nd}f}"
+    lines = ["| method | GSR (%) | OSR (%) | CDC (mm) | CLN | PD (mm) | Div (%) | attempts/s "
+             "| successes/s | paper GSR | paper OSR | paper CDC | paper PD | paper Div |",
+             "| --- " * 14 + "|"]
+    for n, m in methods.items():
+        p = (paper or {}).get(n.split("@")[0], {})
+        lines.append(f"| {n} | {f(m['gsr'])} | {f(m['osr'])} | {f(m['cdc'], 2)} | {f(m['cln'])} "
+                     f"| {f(m['pd'], 2)} | {f(m['div'])} | {f(m['attempts_per_s'], 2)} "
+                     f"| {f(m['successes_per_s'], 3)} | {f(p.get('GSR'))} | {f(p.get('OSR'))} "
+                     f"| {f(p.get('CDC_mm'), 2)} | {f(p.get('PD_mm'), 2)} | {f(p.get('Div'))} |")
+    return "\n".join(lines) + "\n"
+
+
+def setup(args, methods: int, extra=()):
+    """(pipeline, objects) for the bench arguments (config overrides applied)."""
+    from mjx_graspadmm.config import load_config
+    from mjx_graspadmm.pipeline import Pipeline
+
+    over = ["run.templates=fingertip", "run.progress=false", "run.scale=full",
+            "run.output=/tmp/mjx_graspadmm_bench"]
+    if args.quick:
+        over += QUICK
+    else:
+        over.append(f"init.attempts={args.attempts}")
+    objects = "builtin" if args.quick else str(Path(args.data) / "objects")
+    over += [f"run.objects={objects}", *extra, *args.set]
+    cfg = load_config(None, over)
+    # every method's copy of an object-size's candidates goes into one batch
+    cfg = load_config(None, over + [f"admm.batch_size={cfg.init.attempts * methods}"])
+    pipe = Pipeline(cfg)
+    objs = pipe.load_objects()
+    if args.quick:
+        objs = [o for o in objs if o.name in ("builtin_cylinder", "builtin_mug")]
+    if args.limit:
+        objs = objs[:args.limit]
+    return pipe, objs
+
+
+def add_common(ap):
+    ap.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
+    ap.add_argument("--attempts", type=int, default=8, help="attempts per object-size")
+    ap.add_argument("--limit", type=int, default=0, help="first N objects only (0 = all)")
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: built-in cylinder and mug, size 0.1, 4 attempts")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config overrides")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_common(ap)
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    args = ap.parse_args(argv)
+    import jax
+
+    backend = jax.default_backend()
+    pipe, objs = setup(args, len(args.methods))
+    cfg = pipe.cfg
+    print(f"{len(objs)} objects x {len(cfg.objects.sizes)} sizes x {cfg.init.attempts} attempts, "
+          f"methods {args.methods}", flush=True)
+    records, seconds, wall = run_methods(pipe, objs, args.methods,
+                                         method_params(cfg, args.methods),
+                                         log=lambda s: print(s, flush=True))
+    methods = figures_from(records, seconds)
+    print(table(methods, PAPER))
+    prefix = f"{backend}.quick" if args.quick else backend
+    figures = {f"{prefix}.methods": methods, f"{prefix}.wall_s": wall,
+               f"{prefix}.setting": {"objects": len(objs), "sizes": list(cfg.objects.sizes),
+                                     "attempts": cfg.init.attempts,
+                                     "hypotheses": cfg.init.hypotheses}}
+    if "admm" in methods and "fixed_contact" in methods:
+        figures[f"{prefix}.admm_minus_baseline_gsr"] = (methods["admm"]["gsr"]
+                                                        - methods["fixed_contact"]["gsr"])
+    print("wrote", write_results("quality", prefix, figures, backend))
+    Path(__file__).with_name("results").joinpath(
+        f"quality_table_{prefix.replace('.', '_')}.md").write_text(table(methods, PAPER))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,166 @@
+"""Throughput on one machine: GPU (MJX) refinement against the same ADMM algorithm on CPU
+MuJoCo using every core of the same machine (bench/_cpu_admm.py), same inputs, one run.
+
+Inputs: the initialisation of the built-in mug at 0.1 m (fingertip templates), tiled to B.
+For each B: refined candidates/s of ``admm.Refiner.refine`` (K, S as given; compile excluded),
+the GPU-filter pass fraction, and validated successes/s of the whole pipeline at that rate:
+``min(refined/s x pass fraction, validations/s) x success fraction``, the validation rate and
+success fraction measured on a sample of the GPU survivors with every core. The CPU-MuJoCo
+implementation refines ``--cpu-batch`` of the same candidates with one thread per core.
+Stage breakdown per refined candidate: initialisation, refinement (GPU, with the GPU filter),
+CPU validation, I/O (writing the object-size file); bench/admm.py splits the refinement further
+into QP, projection and mjx.step.
+
+Writes bench/results/throughput.json: ``<backend>.refined_candidates_per_s`` (best B),
+``<backend>.by_batch``, ``<backend>.cpu_mujoco_candidates_per_s``, ``gpu_over_cpu_ratio``
+(GPU only), ``<backend>.stages_s_per_candidate``.
+
+    python bench/throughput.py [--batches 1024 4096 16384] [--cpu-batch 256] [--threads N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bench._common import write_results  # noqa: E402
+from bench._cpu_admm import CpuAdmm  # noqa: E402
+from mjx_graspadmm import admm, init  # noqa: E402
+from mjx_graspadmm import dataset as ds  # noqa: E402
+from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
+from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402
+from mjx_graspadmm.assets.templates import load_templates, stack_templates  # noqa: E402
+from mjx_graspadmm.config import load_config  # noqa: E402
+from mjx_graspadmm.validate import Grasps, Validator, default_workers  # noqa: E402
+
+
+def tile(c, n):
+    reps = -(-n // c.root_pos.shape[0])
+    return jax.tree_util.tree_map(lambda x: np.concatenate([np.asarray(x)] * reps)[:n], c)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batches", type=int, nargs="+", default=None)
+    ap.add_argument("--cpu-batch", type=int, default=None)
+    ap.add_argument("--threads", type=int, default=0, help="CPU-MuJoCo threads (0 = all cores)")
+    ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument("--substeps", type=int, default=10)
+    ap.add_argument("--validate", type=int, default=64, help="GPU survivors validated")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    backend = jax.default_backend()
+    gpu = backend == "gpu"
+    batches = args.batches or ([1024, 4096, 16384] if gpu else [32])
+    threads = args.threads or os.cpu_count()
+    cpu_batch = args.cpu_batch or (max(4 * threads, 64) if gpu else 32)
+    cfg = load_config(None, [f"admm.iterations={args.iterations}",
+                             f"admm.substeps={args.substeps}", *args.set])
+    hand = load_hand("allegro_right")
+    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    frames = init.template_frames(hand, templates)
+    obj = builtin_object("mug", cfg.objects).scaled(0.1)
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
+    tensors = obj.tensors.to_jax()
+    com = jnp.asarray(obj.center_of_mass, jnp.float32)
+    init_fn = jax.jit(lambda k: init.initialise(tensors, frames, sp, sn, com, k, cfg.init,
+                                                cfg.quality))
+    jax.block_until_ready(init_fn(jax.random.PRNGKey(0)))
+    t0 = time.perf_counter()
+    base = jax.block_until_ready(init_fn(jax.random.PRNGKey(0)))
+    t_init = (time.perf_counter() - t0) / cfg.init.attempts       # per candidate
+    base = init.with_hand_points(base, templates)
+    refiner = admm.Refiner(hand, cfg)
+    by_batch, pass_frac, res_best = {}, {}, None
+    for B in batches:
+        cands = tile(base, B)
+        req = templates.required[np.asarray(cands.template)]
+        refiner.refine(obj, cands, req)                           # compile
+        t0 = time.perf_counter()
+        res = refiner.refine(obj, cands, req)
+        dt = time.perf_counter() - t0
+        by_batch[str(B)] = B / dt
+        pass_frac[str(B)] = float(np.mean(res.gpu_pass))
+        res_best = res if res_best is None or B / dt >= max(by_batch.values()) else res_best
+        print(f"{backend} B={B}: {B / dt:.1f} refined candidates/s "
+              f"(gpu_pass {pass_frac[str(B)]:.2f})", flush=True)
+        write_results("throughput", backend, {f"{backend}.by_batch": dict(by_batch)}, backend)
+    best = max(by_batch, key=by_batch.get)
+
+    # CPU validation rate and success fraction on a sample of the survivors
+    res = res_best
+    idx = np.nonzero(res.gpu_pass)[0][:args.validate]
+    val = Validator(hand, obj.pieces, obj.center_of_mass, cfg)
+    q = res.root_quat[idx] / np.linalg.norm(res.root_quat[idx], axis=1, keepdims=True)
+    req_names = [[g for g, on in zip(templates.group_names, templates.required[t]) if on]
+                 for t in res.template[idx]]
+    t0 = time.perf_counter()
+    verdicts = val.validate(Grasps(res.root_pos[idx], q, res.joints[idx]),
+                            required_groups=req_names, workers=default_workers(0))
+    t_val = time.perf_counter() - t0
+    val_per_s = len(idx) / t_val if len(idx) else float("nan")
+    success = float(np.mean([v.passed for v in verdicts])) if verdicts else 0.0
+
+    # I/O: one object-size file of B_best candidates
+    Bb = int(best)
+    arrays = {k: np.asarray(getattr(res, k)) for k in ("root_pos", "root_quat", "joints",
+                                                      "hand_points", "object_points",
+                                                      "object_normals", "metric")}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        ds.save_npz_atomic(Path(tmp) / "unit.npz", arrays)
+        t_io = (time.perf_counter() - t0) / Bb
+
+    # the same algorithm on CPU MuJoCo, all cores of this machine
+    cpu = CpuAdmm(hand, cfg, obj, threads)
+    cc = tile(base, cpu_batch)
+    small = tile(base, min(threads, cpu_batch))
+    cpu.refine(small)                                             # JAX-CPU compiles
+    t0 = time.perf_counter()
+    qpos_cpu = cpu.refine(cc)
+    cpu_rate = cpu_batch / (time.perf_counter() - t0)
+    # agreement with the MJX result on the same candidates (float32 GPU vs float64 CPU)
+    res_cmp = refiner.refine(obj, tile(base, max(batches[0], cpu_batch)),
+                             templates.required[np.asarray(tile(base, max(batches[0], cpu_batch))
+                                                           .template)])
+    jq = list(refiner.static.joint_qpos_adr)
+    dj = np.abs(qpos_cpu[:, jq] - res_cmp.joints[:cpu_batch])
+    print(f"cpu-mujoco ({threads} threads, B={cpu_batch}): {cpu_rate:.2f} refined candidates/s; "
+          f"median |joint difference| to MJX {np.median(dj):.4f} rad", flush=True)
+
+    refined = by_batch[best]
+    pipeline_rate = min(refined * pass_frac[best], val_per_s) * success
+    key = backend
+    figures = {
+        f"{key}.refined_candidates_per_s": refined, f"{key}.by_batch": by_batch,
+        f"{key}.gpu_pass_fraction": pass_frac,
+        f"{key}.validations_per_s": val_per_s, f"{key}.validated_success_fraction": success,
+        f"{key}.validated_successes_per_s": pipeline_rate,
+        f"{key}.cpu_mujoco_candidates_per_s": cpu_rate, f"{key}.cpu_mujoco_threads": threads,
+        f"{key}.cpu_mujoco_batch": cpu_batch,
+        f"{key}.cpu_mujoco_median_joint_difference_rad": float(np.median(dj)),
+        f"{key}.stages_s_per_candidate": {
+            "init": t_init, "refine_and_gpu_filter": 1.0 / refined,
+            "cpu_validation": (1.0 / val_per_s) if len(idx) else float("nan"), "io": t_io},
+        f"{key}.settings": {"iterations": args.iterations, "substeps": args.substeps,
+                            "hull_vertices": cfg.objects.gpu_max_hull_vertices},
+    }
+    if gpu:
+        figures["gpu_over_cpu_ratio"] = refined / cpu_rate
+    for k, v in figures.items():
+        print(k, v)
+    print("wrote", write_results("throughput", backend, figures, backend))
+
+
+if __name__ == "__main__":
+    main()
