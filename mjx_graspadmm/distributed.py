@@ -8,10 +8,11 @@ its own checkpoint, so each shard resumes on its own). ``python -m mjx_graspadmm
 <run.output>`` then writes one ``manifest.json`` (every shard's objects, file paths relative
 to ``<run.output>``) and one ``stats.json`` / ``stats.md`` over all grasps.
 
-``jax.distributed.initialize`` is called (``run.coordinator`` = "host:port") so that the JAX
-processes know each other (device ids, the coordinator service) as on any multi-host JAX job;
-``run.num_processes`` / ``run.process_id`` fall back to ``JAX_NUM_PROCESSES`` /
-``JAX_PROCESS_ID``.
+``jax.distributed.initialize`` is called when ``run.coordinator`` = "host:port" is set, so that
+the JAX processes know each other (device ids, the coordinator service) as on any multi-host JAX
+job; without a coordinator the shards are independent jobs (a batch scheduler's array job, or
+one machine after another), which the merge joins the same way. ``run.num_processes`` /
+``run.process_id`` fall back to ``JAX_NUM_PROCESSES`` / ``JAX_PROCESS_ID``.
 """
 
 from __future__ import annotations
@@ -34,8 +35,6 @@ def resolve(cfg: Config) -> Config:
         raise ConfigError(f"run.num_processes must be >= 1, got {n}")
     if not 0 <= pid < n:
         raise ConfigError(f"run.process_id must be in [0, {n}), got {pid}")
-    if n > 1 and not r.coordinator:
-        raise ConfigError("run.num_processes > 1 needs run.coordinator (host:port)")
     return dataclasses.replace(cfg, run=dataclasses.replace(r, num_processes=n, process_id=pid))
 
 

@@ -44,8 +44,6 @@ def _free_port() -> int:
 
 
 def test_resolve_checks_and_slices_are_disjoint():
-    with pytest.raises(ConfigError, match="run.coordinator"):
-        distributed.resolve(load_config(None, ["run.num_processes=2", "run.process_id=0"]))
     with pytest.raises(ConfigError, match="run.process_id"):
         distributed.resolve(load_config(None, ["run.num_processes=2", "run.process_id=2",
                                                "run.coordinator=localhost:1"]))
