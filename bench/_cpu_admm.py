@@ -43,8 +43,9 @@ class CpuAdmm:
         self.scene = build_optimisation_scene(hand, pieces, cfg.scene,
                                               cfg.objects.gpu_max_hull_vertices)
         self.m = self.scene.model
-        self.tensors = obj.tensors.to_jax()
-        self.center = jnp.asarray(obj.center_of_mass, jnp.float32)
+        cpu = jax.devices("cpu")[0]
+        self.tensors = jax.device_put(obj.tensors.to_jax(), cpu)
+        self.center = jax.device_put(jnp.asarray(obj.center_of_mass, jnp.float32), cpu)
         self.body_ids = np.asarray([self.m.body(b).id for b in hand.body_names])
         self.link_geom = np.asarray(st.link_geom)
         self.jq = np.asarray(st.joint_qpos_adr)
@@ -94,7 +95,12 @@ class CpuAdmm:
             mujoco.mj_kinematics(m, d)
 
     def refine(self, cands) -> np.ndarray:
-        """(B, nq) final qpos of ``cands`` (an init.Candidates, numpy or JAX)."""
+        """(B, nq) final qpos of ``cands`` (an init.Candidates, numpy or JAX); the JAX parts
+        run on JAX's CPU backend even where a GPU is present."""
+        with jax.default_device(jax.devices("cpu")[0]):
+            return self._refine(jax.tree_util.tree_map(np.asarray, cands))
+
+    def _refine(self, cands) -> np.ndarray:
         a = self.cfg.admm
         st = self.refiner.static
         m = self.m

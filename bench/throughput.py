@@ -85,7 +85,10 @@ def main(argv=None):
     for B in batches:
         cands = tile(base, B)
         req = templates.required[np.asarray(cands.template)]
+        t0 = time.perf_counter()
         refiner.refine(obj, cands, req)                           # compile
+        print(f"{backend} B={B}: compile + first run {time.perf_counter() - t0:.1f} s",
+              flush=True)
         t0 = time.perf_counter()
         res = refiner.refine(obj, cands, req)
         dt = time.perf_counter() - t0

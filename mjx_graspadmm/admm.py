@@ -200,6 +200,9 @@ class _Static:
     link_kind: tuple              # kind code of that geom
     body_group: tuple             # hand.body_names order -> group index (-1: none)
     num_groups: int
+    sphere_geom: tuple = ()       # covering spheres of the hand's collision geoms: geom id,
+    sphere_centre: tuple = ()     # centre in the geom frame (3 floats),
+    sphere_radius: tuple = ()     # radius
 
 
 # ---------------------------------------------------------------------------------------------
@@ -404,6 +407,37 @@ def _refine(cfg: Config, st: _Static, length: int, mx, tensors, center, params, 
                                       required, params.filter_mu)
 
 
+def _covering_spheres(m: mujoco.MjModel, hand_geoms, spacing: float = 0.008) -> dict:
+    """Spheres covering the hand's primitive collision geoms (as in the initialisation's
+    penetration filter), as hashable tuples for :class:`_Static`."""
+    from mjx_graspadmm.init import _geom_spheres
+
+    geom, centre, radius = [], [], []
+    for g in hand_geoms:
+        if not is_collision_geom(m, int(g)):
+            continue
+        c, r = _geom_spheres(m, int(g), spacing)
+        geom += [int(g)] * len(r)
+        centre += [tuple(float(x) for x in row) for row in c]
+        radius += [float(x) for x in r]
+    return {"sphere_geom": tuple(geom), "sphere_centre": tuple(centre),
+            "sphere_radius": tuple(radius)}
+
+
+def _sphere_penetration(st: _Static, d: mjx.Data, tensors):
+    """Deepest penetration (m, >= 0) of the covering spheres into the object surface (mesh
+    tensors): independent of MJX's collision budget and exact for capsules, so it catches links
+    that MJX's narrow phase dropped (pair budget) or lost (a capsule axis deep inside a hull)."""
+    if not st.sphere_geom:
+        return jnp.zeros(())
+    g = jnp.asarray(st.sphere_geom)
+    x = d.geom_xpos[g] + jnp.einsum("sij,sj->si", d.geom_xmat[g],
+                                    jnp.asarray(st.sphere_centre, jnp.float32))
+    hit = geometry.closest_point(tensors, x)
+    sd = jnp.where(hit.inside, -hit.distance, hit.distance)
+    return jnp.maximum(jnp.max(jnp.asarray(st.sphere_radius, jnp.float32) - sd), 0.0)
+
+
 def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, mask, required,
                 filter_mu):
     """Cheap plausibility checks before CPU validation: MJX penetration depth, every required
@@ -427,8 +461,11 @@ def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, ma
                               warmup_iterations=q.filter_warmup_iterations)
         ok = e <= q.filter_threshold
         finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
-        gpu_pass = finite & (pen <= cfg.admm.gpu_max_penetration) & groups_ok & ok
-        return e, pen, groups_ok, gpu_pass
+        deep = _sphere_penetration(st, d, tensors)
+        gpu_pass = (finite & (pen <= cfg.admm.gpu_max_penetration) & groups_ok & ok
+                    & (deep <= cfg.admm.gpu_max_sphere_penetration))
+        return e, jnp.maximum(pen, jnp.where(deep > cfg.admm.gpu_max_sphere_penetration, deep,
+                                             0.0)), groups_ok, gpu_pass
     return jax.vmap(one)(state, body_index, mask, required, filter_mu)
 
 
@@ -471,7 +508,8 @@ class Refiner:
             mocap_id=self.scene.mocap_id,
             hand_body_ids=tuple(int(m.body(b).id) for b in hand.body_names),
             link_geom=tuple(link_geom), link_kind=tuple(link_kind),
-            body_group=tuple(body_group), num_groups=len(group_names))
+            body_group=tuple(body_group), num_groups=len(group_names),
+            **_covering_spheres(m, self.scene.hand_geoms))
         self.group_names = group_names
         # The scan length is the larger of the two modes' iteration counts, so ADMM variants
         # and the fixed-contact baseline share one compiled program.

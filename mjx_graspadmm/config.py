@@ -148,6 +148,9 @@ class AdmmConfig:
     # GPU filter after refinement: deepest MJX hand-object penetration allowed (m); the exact
     # CPU validation then requires none.
     gpu_max_penetration: float = 3e-4
+    # GPU filter: deepest penetration of the hand's covering spheres into the object surface
+    # (mesh tensors); catches deep penetrations MJX's narrow phase dropped or lost.
+    gpu_max_sphere_penetration: float = 3e-3
 
 
 @dataclass(frozen=True)
