@@ -73,10 +73,13 @@ def main(argv=None):
         by_mu.setdefault(mu, {})[m] = {"gsr": f["gsr"], "osr": f["osr"],
                                        "attempts": f["attempts"]}
     prefix = f"{backend}.quick" if args.quick else backend
-    png = RESULTS_DIR / f"low_friction{'_quick' if args.quick else ''}.png"
+    prefix += f".{args.label}" if args.label else ""
+    tag = prefix.split(".", 1)[1].replace(".", "_") if "." in prefix else ""
+    png = RESULTS_DIR / f"low_friction{'_' + tag if tag else ''}.png"
     plot(by_mu, png)
     figures = {f"{prefix}.by_mu": by_mu, f"{prefix}.wall_s": wall,
-               f"{prefix}.setting": {"objects": len(objs), "sizes": list(pipe.cfg.objects.sizes),
+               f"{prefix}.setting": {"objects": [o.name for o in objs],
+                                     "sizes": list(pipe.cfg.objects.sizes),
                                      "attempts": pipe.cfg.init.attempts}}
     print("wrote", write_results("low_friction", prefix, figures, backend), png)
 

@@ -216,6 +216,7 @@ def setup(args, methods: int, extra=()):
     objs = pipe.load_objects()
     if args.quick:
         objs = [o for o in objs if o.name in ("builtin_cylinder", "builtin_mug")]
+    objs = objs[::args.stride]
     if args.limit:
         objs = objs[:args.limit]
     return pipe, objs
@@ -224,11 +225,14 @@ def setup(args, methods: int, extra=()):
 def add_common(ap):
     ap.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     ap.add_argument("--attempts", type=int, default=8, help="attempts per object-size")
+    ap.add_argument("--stride", type=int, default=1,
+                    help="every S-th object of the sorted list (spread a subset over the sets)")
     ap.add_argument("--limit", type=int, default=0, help="first N objects only (0 = all)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: built-in cylinder and mug, size 0.1, 4 attempts")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="config overrides")
+    ap.add_argument("--label", default="", help="figures under <backend>[.quick].<label>.*")
 
 
 def main(argv=None):
@@ -249,8 +253,10 @@ def main(argv=None):
     methods = figures_from(records, seconds)
     print(table(methods, PAPER))
     prefix = f"{backend}.quick" if args.quick else backend
+    prefix += f".{args.label}" if args.label else ""
     figures = {f"{prefix}.methods": methods, f"{prefix}.wall_s": wall,
-               f"{prefix}.setting": {"objects": len(objs), "sizes": list(cfg.objects.sizes),
+               f"{prefix}.setting": {"objects": [o.name for o in objs],
+                                     "sizes": list(cfg.objects.sizes),
                                      "attempts": cfg.init.attempts,
                                      "hypotheses": cfg.init.hypotheses}}
     if "admm" in methods and "fixed_contact" in methods:

@@ -1,0 +1,89 @@
+"""Multi-GPU scaling of the refinement on one host: the same B candidates sharded over 1, 2, 4
+(and 8) local devices with a ``jax.sharding.Mesh`` (the pipeline's path: inputs placed with a
+NamedSharding over the candidate axis, the jitted program partitioned by GSPMD).
+
+Efficiency(N) = throughput(N) / (N x throughput(1)). Writes bench/results/scaling.json:
+``efficiency_2gpu``, ``efficiency_4gpu``, ``efficiency_8gpu`` (where measured),
+``device_kind``, ``<backend>.by_devices`` (N -> refined candidates/s).
+
+    python bench/scaling.py [--batch 8192] [--devices 1 2 4 8]
+
+On a CPU, ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` fakes N devices: that checks
+the sharded path runs, not how it scales (the fake devices share the same cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bench._common import write_results  # noqa: E402
+from mjx_graspadmm import admm, init  # noqa: E402
+from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
+from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402
+from mjx_graspadmm.assets.templates import load_templates, stack_templates  # noqa: E402
+from mjx_graspadmm.config import load_config  # noqa: E402
+from mjx_graspadmm.pipeline import make_mesh  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batch", type=int, default=8192, help="candidates (total, every N)")
+    ap.add_argument("--devices", type=int, nargs="+", default=[1, 2, 4, 8])
+    ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    backend = jax.default_backend()
+    local = len(jax.local_devices())
+    counts = [n for n in args.devices if n <= local]
+    cfg = load_config(None, [f"admm.iterations={args.iterations}", *args.set])
+    hand = load_hand("allegro_right")
+    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    frames = init.template_frames(hand, templates)
+    obj = builtin_object("mug", cfg.objects).scaled(0.1)
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
+    base = init.with_hand_points(init.initialise(
+        obj.tensors.to_jax(), frames, sp, sn, jnp.asarray(obj.center_of_mass, jnp.float32),
+        jax.random.PRNGKey(0), cfg.init, cfg.quality), templates)
+    reps = -(-args.batch // base.root_pos.shape[0])
+    cands = jax.tree_util.tree_map(lambda x: np.concatenate([np.asarray(x)] * reps)[:args.batch],
+                                   base)
+    req = templates.required[np.asarray(cands.template)]
+    refiner = admm.Refiner(hand, cfg)
+    rate = {}
+    for n in counts:
+        mesh = make_mesh(n)
+        batch = cands
+        if mesh is not None:
+            sh = NamedSharding(mesh, PartitionSpec("candidates"))
+            batch = jax.device_put(cands, sh)
+        t0 = time.perf_counter()
+        refiner.refine(obj, batch, req)
+        compile_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        refiner.refine(obj, batch, req)
+        rate[str(n)] = args.batch / (time.perf_counter() - t0)
+        print(f"{n} device(s): {rate[str(n)]:.1f} refined candidates/s "
+              f"(compile + first run {compile_s:.0f} s)", flush=True)
+    figures = {f"{backend}.by_devices": rate, f"{backend}.batch": args.batch,
+               "device_kind": f"{jax.local_devices()[0].device_kind} x{local}"}
+    for n in (2, 4, 8):
+        if str(n) in rate and "1" in rate:
+            key = f"efficiency_{n}gpu" if backend == "gpu" else f"{backend}.efficiency_{n}_fake"
+            figures[key] = rate[str(n)] / (n * rate["1"])
+    print(figures)
+    print("wrote", write_results("scaling", backend, figures, backend))
+
+
+if __name__ == "__main__":
+    main()
