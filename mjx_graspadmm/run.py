@@ -65,19 +65,18 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
 
 
 def _render(run_dir, per_unit: int) -> None:
-    """Grasp PNGs and convergence plots into RUN_DIR/render; a machine without an OpenGL
-    backend (EGL / OSMesa) gets a warning, never a failed run."""
-    try:
-        from mjx_graspadmm.render import render_run
+    """Grasp PNGs and convergence plots into RUN_DIR/render, in a child process: MuJoCo picks
+    its OpenGL backend (EGL / OSMesa) when first imported, which this process did long ago. A
+    machine without one gets a warning, never a failed run."""
+    import subprocess
 
-        info = render_run(run_dir, max_per_unit=per_unit)
-    except Exception as exc:  # noqa: BLE001 - pictures are optional, the dataset is written
-        info = {"images": [], "plot": None, "skipped": f"{type(exc).__name__}: {exc}"}
-    print(f"pictures: {len(info['images'])} grasp images, convergence plot "
-          f"{info['plot'] or 'none'} (in {run_dir}/render)")
-    if info["skipped"]:
-        log.warning("grasp images skipped (%s); run `python -m mjx_graspadmm.render %s` on a "
-                    "machine with EGL or OSMesa", info["skipped"], run_dir)
+    r = subprocess.run([sys.executable, "-m", "mjx_graspadmm.render", str(run_dir),
+                        "--max", str(per_unit)], capture_output=True, text=True)
+    print(r.stdout.strip().replace("images:", "pictures in render/: grasp images:"))
+    if r.returncode != 0 or "skipped" in r.stderr:
+        log.warning("pictures: %s; `python -m mjx_graspadmm.render %s` retries on a machine "
+                    "with EGL or OSMesa", (r.stderr.strip().splitlines() or ["failed"])[-1],
+                    run_dir)
 
 
 if __name__ == "__main__":
