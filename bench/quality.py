@@ -25,6 +25,7 @@ import dataclasses
 import math
 import sys
 import time
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -176,7 +177,8 @@ def figures_from(records, seconds):
                   "pd": s["PD_mm"], "pd_self": s["PD_self_mm"], "div": s["Div"],
                   "attempts": s["attempts"], "successes": s["successes"],
                   "attempts_per_s": s.get("attempts_per_s", float("nan")),
-                  "successes_per_s": s.get("successes_per_s", float("nan"))}
+                  "successes_per_s": s.get("successes_per_s", float("nan")),
+                  "stages": dict(Counter(r["stage"] for r in recs))}
     return out
 
 
