@@ -524,13 +524,28 @@ class Refiner:
         return object_model(self.base, self.scene.object_geoms, pieces,
                             self.cfg.objects.gpu_max_hull_vertices)
 
-    def refine(self, obj, cands, required, params: AdmmParams | None = None) -> RefineResult:
-        """Refine ``cands`` on ``obj``; ``params`` overrides the mode (default: the config's)."""
+    def refine(self, obj, cands, required, params: AdmmParams | None = None,
+               sharding=None) -> RefineResult:
+        """Refine ``cands`` on ``obj``; ``params`` overrides the mode (default: the config's).
+
+        ``sharding``: a NamedSharding of the candidate axis over a device mesh (default: the
+        candidates' own, when they are sharded). The per-candidate inputs are placed with it and
+        the model, mesh tensors and centre are replicated over its mesh, so GSPMD splits the
+        batch over the devices."""
+        from jax.sharding import NamedSharding, PartitionSpec
+
         params = AdmmParams.from_config(self.cfg) if params is None else params
         params = params.per_candidate(len(cands.root_pos))
         mx = self.model_for(obj)
         tensors = obj.tensors.to_jax()
         center = jnp.asarray(obj.center_of_mass, jnp.float32)
+        sh = sharding if sharding is not None else getattr(cands.root_pos, "sharding", None)
+        if isinstance(sh, NamedSharding) and sh.mesh.size > 1:
+            rep = NamedSharding(sh.mesh, PartitionSpec())
+            mx, tensors, center = jax.device_put((mx, tensors, center), rep)
+            cands = jax.device_put(cands, sh)
+            params = jax.device_put(params, sh)
+            required = jax.device_put(jnp.asarray(required, bool), sh)
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         state, traces, filt = self._program(
             mx, tensors, center, params, f32(cands.root_pos), f32(cands.root_quat), f32(cands.joints),
