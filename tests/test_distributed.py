@@ -19,7 +19,7 @@ from mjx_graspadmm import distributed
 from mjx_graspadmm.config import ConfigError, load_config
 from mjx_graspadmm.merge import main as merge_main
 from tests.conftest import REPO_ROOT
-from tests.test_pipeline import TINY, reference_run
+from tests.test_pipeline import reference_run
 
 PROCESS = textwrap.dedent("""
     import sys
