@@ -85,3 +85,41 @@ def write_results(name: str, prefix: str, figures: dict, backend: str) -> Path:
     tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
     os.replace(tmp, out)
     return out
+
+
+def mug_case(cfg):
+    """The refinement benchmarks' shared input: Allegro, fingertip templates, the built-in mug
+    at 0.1 m and its surface samples (``cfg.init.surface_points``, seed 0). Returns a namespace
+    with hand, templates, frames, obj (ScaledObject), sp, sn, tensors, com and
+    ``initialise(key)`` -> Candidates with hand points (not jitted; jit it to time it)."""
+    from types import SimpleNamespace
+
+    import jax.numpy as jnp
+
+    from mjx_graspadmm import init
+    from mjx_graspadmm.assets.hands import load_hand
+    from mjx_graspadmm.assets.procedural import builtin_object
+    from mjx_graspadmm.assets.templates import load_templates, stack_templates
+
+    hand = load_hand("allegro_right")
+    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    frames = init.template_frames(hand, templates)
+    obj = builtin_object("mug", cfg.objects).scaled(0.1)
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
+    tensors = obj.tensors.to_jax()
+    com = jnp.asarray(obj.center_of_mass, jnp.float32)
+
+    def initialise(key):
+        return init.with_hand_points(init.initialise(tensors, frames, sp, sn, com, key,
+                                                     cfg.init, cfg.quality), templates)
+    return SimpleNamespace(hand=hand, templates=templates, frames=frames, obj=obj, sp=sp, sn=sn,
+                           tensors=tensors, com=com, initialise=initialise)
+
+
+def tile(cands, n: int):
+    """``cands`` (a pytree with leading candidate axis) repeated to exactly ``n`` candidates."""
+    import jax
+    import numpy as np
+
+    reps = -(-n // cands.root_pos.shape[0])
+    return jax.tree_util.tree_map(lambda x: np.concatenate([np.asarray(x)] * reps)[:n], cands)

@@ -25,17 +25,9 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
-from bench._common import median_time, write_results  # noqa: E402
-from mjx_graspadmm import admm, geometry, init, quality  # noqa: E402
-from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
-from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402
-from mjx_graspadmm.assets.templates import load_templates, stack_templates  # noqa: E402
+from bench._common import median_time, mug_case, tile, write_results  # noqa: E402
+from mjx_graspadmm import admm, geometry, quality  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
-
-
-def tile(c, n):
-    reps = -(-n // c.root_pos.shape[0])
-    return jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * reps)[:n], c)
 
 
 def main(argv=None):
@@ -53,16 +45,10 @@ def main(argv=None):
     batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
                              f"admm.substeps={args.substeps}", *args.set])
-    hand = load_hand("allegro_right")
-    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
-    frames = init.template_frames(hand, templates)
-    obj = builtin_object("mug", cfg.objects).scaled(0.1)
-    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
-    tensors = obj.tensors.to_jax()
-    com = jnp.asarray(obj.center_of_mass, jnp.float32)
-    base = init.with_hand_points(init.initialise(tensors, frames, sp, sn, com,
-                                                 jax.random.PRNGKey(0), cfg.init, cfg.quality),
-                                 templates)
+    case = mug_case(cfg)
+    hand, templates, obj, tensors, com = (case.hand, case.templates, case.obj, case.tensors,
+                                          case.com)
+    base = case.initialise(jax.random.PRNGKey(0))
     refiner = admm.Refiner(hand, cfg)
     mx = refiner.model_for(obj)
     by_batch, splits = {}, {}

@@ -22,14 +22,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench._common import write_results  # noqa: E402
-from mjx_graspadmm import admm, init  # noqa: E402
-from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
-from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402
-from mjx_graspadmm.assets.templates import load_templates, stack_templates  # noqa: E402
+from bench._common import mug_case, tile, write_results  # noqa: E402
+from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 from mjx_graspadmm.pipeline import make_mesh  # noqa: E402
 
@@ -47,17 +43,9 @@ def main(argv=None):
     local = len(jax.local_devices())
     counts = [n for n in args.devices if n <= local]
     cfg = load_config(None, [f"admm.iterations={args.iterations}", *args.set])
-    hand = load_hand("allegro_right")
-    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
-    frames = init.template_frames(hand, templates)
-    obj = builtin_object("mug", cfg.objects).scaled(0.1)
-    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
-    base = init.with_hand_points(init.initialise(
-        obj.tensors.to_jax(), frames, sp, sn, jnp.asarray(obj.center_of_mass, jnp.float32),
-        jax.random.PRNGKey(0), cfg.init, cfg.quality), templates)
-    reps = -(-args.batch // base.root_pos.shape[0])
-    cands = jax.tree_util.tree_map(lambda x: np.concatenate([np.asarray(x)] * reps)[:args.batch],
-                                   base)
+    case = mug_case(cfg)
+    hand, templates, obj = case.hand, case.templates, case.obj
+    cands = tile(case.initialise(jax.random.PRNGKey(0)), args.batch)
     req = templates.required[np.asarray(cands.template)]
     refiner = admm.Refiner(hand, cfg)
     rate = {}

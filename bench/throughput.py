@@ -30,23 +30,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench._common import write_results  # noqa: E402
+from bench._common import mug_case, tile, write_results  # noqa: E402
 from bench._cpu_admm import CpuAdmm  # noqa: E402
-from mjx_graspadmm import admm, init  # noqa: E402
+from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm import dataset as ds  # noqa: E402
-from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
-from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402
-from mjx_graspadmm.assets.templates import load_templates, stack_templates  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 from mjx_graspadmm.validate import Grasps, Validator, default_workers  # noqa: E402
-
-
-def tile(c, n):
-    reps = -(-n // c.root_pos.shape[0])
-    return jax.tree_util.tree_map(lambda x: np.concatenate([np.asarray(x)] * reps)[:n], c)
 
 
 def main(argv=None):
@@ -66,20 +57,13 @@ def main(argv=None):
     cpu_batch = args.cpu_batch or (max(4 * threads, 64) if gpu else 32)
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
                              f"admm.substeps={args.substeps}", *args.set])
-    hand = load_hand("allegro_right")
-    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
-    frames = init.template_frames(hand, templates)
-    obj = builtin_object("mug", cfg.objects).scaled(0.1)
-    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
-    tensors = obj.tensors.to_jax()
-    com = jnp.asarray(obj.center_of_mass, jnp.float32)
-    init_fn = jax.jit(lambda k: init.initialise(tensors, frames, sp, sn, com, k, cfg.init,
-                                                cfg.quality))
+    case = mug_case(cfg)
+    hand, templates, obj = case.hand, case.templates, case.obj
+    init_fn = jax.jit(case.initialise)
     jax.block_until_ready(init_fn(jax.random.PRNGKey(0)))
     t0 = time.perf_counter()
     base = jax.block_until_ready(init_fn(jax.random.PRNGKey(0)))
     t_init = (time.perf_counter() - t0) / cfg.init.attempts       # per candidate
-    base = init.with_hand_points(base, templates)
     refiner = admm.Refiner(hand, cfg)
     by_batch, pass_frac, res_best = {}, {}, None
     for B in batches:
@@ -133,9 +117,8 @@ def main(argv=None):
     qpos_cpu = cpu.refine(cc)
     cpu_rate = cpu_batch / (time.perf_counter() - t0)
     # agreement with the MJX result on the same candidates (float32 GPU vs float64 CPU)
-    res_cmp = refiner.refine(obj, tile(base, max(batches[0], cpu_batch)),
-                             templates.required[np.asarray(tile(base, max(batches[0], cpu_batch))
-                                                           .template)])
+    cmp = tile(base, max(batches[0], cpu_batch))
+    res_cmp = refiner.refine(obj, cmp, templates.required[np.asarray(cmp.template)])
     jq = list(refiner.static.joint_qpos_adr)
     dj = np.abs(qpos_cpu[:, jq] - res_cmp.joints[:cpu_batch])
     print(f"cpu-mujoco ({threads} threads, B={cpu_batch}): {cpu_rate:.2f} refined candidates/s; "
