@@ -59,12 +59,10 @@ def main(argv=None):
     pipe, objs = quality.setup(args, len(names))
     methods = [n.split("@")[0] for n in names]
     frictions = [float(n.split("@")[1]) for n in names]
-    # quality.run_methods keys METHODS by name: register the (method, mu) aliases
-    for n, m in zip(names, methods):
-        quality.METHODS[n] = quality.METHODS[m]
     params = quality.method_params(pipe.cfg, methods)
-    records, seconds, wall = quality.run_methods(pipe, objs, names, params, frictions,
-                                                 log=lambda s: print(s, flush=True))
+    records, seconds, wall = quality.run_methods(
+        pipe, objs, names, params, frictions, inits=[quality.METHODS[m][1] for m in methods],
+        log=lambda s: print(s, flush=True))
     figs = quality.figures_from(records, seconds)
     print(quality.table(figs))
     by_mu = {}

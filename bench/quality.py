@@ -88,12 +88,13 @@ def _concat(trees):
     return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *trees)
 
 
-def run_methods(pipe, objects, names, params, frictions=None, log=print):
+def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=print):
     """Refine and validate every method on every object-size of ``objects`` (ObjectEntry list).
 
-    ``params`` (one AdmmParams per method); ``frictions`` (optional, per method): validation
-    friction (tangential; torsional 0) and GPU/CPU filter friction of that method. Returns
-    ``(records per method, seconds per method, wall seconds)``.
+    ``names`` label the methods; ``params`` (one AdmmParams per method); ``inits`` (per method
+    "sampled" or "random"; default: ``METHODS[name]``'s); ``frictions`` (optional, per method):
+    validation friction (tangential; torsional 0) and GPU/CPU filter friction of that method.
+    Returns ``(records per method, seconds per method, wall seconds)``.
     """
     import jax
     import jax.numpy as jnp
@@ -105,6 +106,7 @@ def run_methods(pipe, objects, names, params, frictions=None, log=print):
 
     cfg = pipe.cfg
     A, M = cfg.init.attempts, len(names)
+    inits = inits or [METHODS[n][1] for n in names]
     if frictions is not None:
         params = [dataclasses.replace(p, filter_mu=jnp.float32(mu))
                   for p, mu in zip(params, frictions)]
@@ -147,8 +149,8 @@ def run_methods(pipe, objects, names, params, frictions=None, log=print):
             cands = pipe.initialise(scaled, seed)
             t_init = time.time() - t0
             parts = []
-            for n in names:
-                if METHODS[n][1] == "random":
+            for kind in inits:
+                if kind == "random":
                     parts.append(jax.tree_util.tree_map(np.asarray, init.random_hand_poses(
                         scaled.tensors.to_jax(), cands,
                         jnp.asarray(scaled.center_of_mass, jnp.float32),
