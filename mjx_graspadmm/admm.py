@@ -433,9 +433,7 @@ def _sphere_penetration(st: _Static, d: mjx.Data, tensors):
     g = jnp.asarray(st.sphere_geom)
     x = d.geom_xpos[g] + jnp.einsum("sij,sj->si", d.geom_xmat[g],
                                     jnp.asarray(st.sphere_centre, jnp.float32))
-    hit = geometry.closest_point(tensors, x)
-    sd = jnp.where(hit.inside, -hit.distance, hit.distance)
-    return jnp.maximum(jnp.max(jnp.asarray(st.sphere_radius, jnp.float32) - sd), 0.0)
+    return geometry.sphere_penetration(tensors, x, jnp.asarray(st.sphere_radius, jnp.float32))
 
 
 def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, mask, required,
@@ -444,8 +442,6 @@ def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, ma
     group having a hand contact point within the contact tolerance of the surface (MJX reports
     distances only for touching pairs, and mesh margins are not supported, so the mesh tensors
     measure it), and the QP metric with the filter's friction at the realised contacts."""
-    q = cfg.quality
-
     def one(s, b, m, req, mu):
         d = s.data
         pen = _penetration(d, cfg.scene.mjx_object_inflation)
@@ -455,11 +451,7 @@ def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, ma
         group = jnp.asarray(st.body_group)[b]
         touched = jnp.stack([jnp.any(near & (group == g)) for g in range(st.num_groups)])
         groups_ok = jnp.all(jnp.where(req, touched, True))
-        e, _ = quality.metric(hit.point, hit.normal, m, center, mu, q.filter_mu_t, q.filter_lb,
-                              q.filter_iterations, q.num_edges,
-                              torsional=q.filter_mu_t > 0,
-                              warmup_iterations=q.filter_warmup_iterations)
-        ok = e <= q.filter_threshold
+        e, _, ok = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality, mu=mu)
         finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
         deep = _sphere_penetration(st, d, tensors)
         gpu_pass = (finite & (pen <= cfg.admm.gpu_max_penetration) & groups_ok & ok

@@ -266,6 +266,14 @@ def project_to_surface(tensors, points):
     return hit.point, hit.normal
 
 
+def sphere_penetration(tensors, centres, radii):
+    """Deepest penetration (m, >= 0) of spheres (centres (S, 3), radii (S,)) into the object:
+    max over spheres of radius minus the centre's signed distance (negative inside)."""
+    hit = closest_point(tensors, centres)
+    signed = jnp.where(hit.inside, -hit.distance, hit.distance)
+    return jnp.maximum(jnp.max(radii - signed), 0.0)
+
+
 # ---------------------------------------------------------------------------------------------
 # hand link primitives (MuJoCo size conventions)
 # ---------------------------------------------------------------------------------------------

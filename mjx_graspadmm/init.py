@@ -188,16 +188,11 @@ def _axis_angle(w):
     return jnp.eye(3) + s * K + c * K @ K
 
 
-def _signed_distance(tensors, x):
-    hit = geometry.closest_point(tensors, x)
-    return jnp.where(hit.inside, -hit.distance, hit.distance)
-
-
 def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
     """Deepest penetration (m, >= 0) of the hand at template ``t`` posed at (R, trans) in the
     object frame: max over covering spheres of radius minus the centre's signed distance."""
-    centres = frames.spheres[t] @ R.T + trans
-    return jnp.maximum(jnp.max(frames.sphere_radius - _signed_distance(tensors, centres)), 0.0)
+    return geometry.sphere_penetration(tensors, frames.spheres[t] @ R.T + trans,
+                                       frames.sphere_radius)
 
 
 @partial(jax.jit, static_argnames=("cfg", "qcfg", "num_hypotheses"))

@@ -335,10 +335,11 @@ def loop_metric(points, normals, mask, center, cfg, x0=None, w_ext=None, squared
               warmup_iterations=cfg.loop_warmup_iterations)
 
 
-def filter_metric(points, normals, mask, center, cfg, x0=None, w_ext=None):
-    """Metric with the post-filter settings of ``cfg``: ``(e, x, accepted)``."""
-    e, x = metric(points, normals, mask, center, cfg.filter_mu, cfg.filter_mu_t, cfg.filter_lb,
-                  cfg.filter_iterations, cfg.num_edges, x0, w_ext,
+def filter_metric(points, normals, mask, center, cfg, x0=None, w_ext=None, mu=None):
+    """Metric with the post-filter settings of ``cfg``: ``(e, x, accepted)``; ``mu`` (may be
+    traced) replaces ``cfg.filter_mu``."""
+    e, x = metric(points, normals, mask, center, cfg.filter_mu if mu is None else mu,
+                  cfg.filter_mu_t, cfg.filter_lb, cfg.filter_iterations, cfg.num_edges, x0, w_ext,
                   warmup_iterations=cfg.filter_warmup_iterations)
     return e, x, e <= cfg.filter_threshold
 
