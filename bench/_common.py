@@ -58,9 +58,11 @@ def median_time(fn, *args, repeats: int = 5) -> float:
     return float(np.median(ts))
 
 
-def write_results(name: str, prefix: str, figures: dict, backend: str) -> Path:
+def write_results(name: str, prefix: str, figures: dict, backend: str,
+                  measured_on: str | None = None) -> Path:
     """Merge ``figures`` into bench/results/<name>.json (atomic write); ``prefix`` is the
-    platform key ("cpu", "gpu", ...) under which command/commit/date/hardware are recorded."""
+    platform key ("cpu", "gpu", ...) under which command/commit/date/hardware are recorded
+    (``measured_on``: the hardware of figures measured elsewhere, e.g. merged split runs)."""
     out = RESULTS_DIR / f"{name}.json"
     data = {}
     if out.is_file():
@@ -78,7 +80,7 @@ def write_results(name: str, prefix: str, figures: dict, backend: str) -> Path:
     data["commit"] = keyed("commit", commit())
     data["date"] = keyed("date", datetime.datetime.now(datetime.timezone.utc)
                          .isoformat(timespec="seconds"))
-    data["hardware"] = keyed("hardware", hardware(backend))
+    data["hardware"] = keyed("hardware", measured_on or hardware(backend))
     data["figures"] = {**data.get("figures", {}), **figures}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")

@@ -88,12 +88,14 @@ def _concat(trees):
     return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *trees)
 
 
-def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=print):
+def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=print,
+                on_unit=None):
     """Refine and validate every method on every object-size of ``objects`` (ObjectEntry list).
 
     ``names`` label the methods; ``params`` (one AdmmParams per method); ``inits`` (per method
     "sampled" or "random"; default: ``METHODS[name]``'s); ``frictions`` (optional, per method):
     validation friction (tangential; torsional 0) and GPU/CPU filter friction of that method.
+    ``on_unit(records, seconds, wall)`` is called after each object-size (e.g. to save progress).
     Returns ``(records per method, seconds per method, wall seconds)``.
     """
     import jax
@@ -139,6 +141,8 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
         log(f"{u.obj.name} size {u.size}: " + ", ".join(
             f"{n} {sum(r['passed'] for r in records[n][-A:])}/{A}" for n in names)
             + f"  ({done // A}/{len(units)} object-sizes, {time.time() - t_wall:.0f} s)")
+        if on_unit is not None:
+            on_unit(records, seconds, time.time() - t_wall)
 
     with ThreadPoolExecutor(1) as pool:   # validation of unit i overlaps refinement of i+1
         pending = None
@@ -169,7 +173,73 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     return records, seconds, time.time() - t_wall
 
 
-def figures_from(records, seconds):
+def object_set(obj) -> str:
+    """The shared data set an object came from (its source path names ycb / contactdb /
+    dexgraspnet), else "other"."""
+    for src in getattr(obj, "sources", ()):
+        parts = Path(str(src)).parts
+        for name in ("ycb", "contactdb", "dexgraspnet"):
+            if name in parts:
+                return name
+    return "other"
+
+
+def stage_label(rec) -> str:
+    """First failing stage of an attempt, the GPU filter split into its causes (the first
+    set bit, in the order of ``admm.GPU_CAUSES``) and the disturbance test by direction."""
+    from mjx_graspadmm.admm import GPU_CAUSES
+
+    st = rec["stage"]
+    if st == "gpu_filter":
+        cause = [name for bit, name in GPU_CAUSES.items() if rec.get("gpu_cause", 0) & bit]
+        return "gpu_filter:" + (cause[0] if cause else "unknown")
+    if st == "disturbance" and rec.get("direction"):
+        return f"disturbance:{rec['direction']}"
+    return st
+
+
+def funnel(records, sets: dict) -> dict:
+    """Attempts per first failing stage, overall, per object set and per size, plus the
+    attempts whose initialisation passed no filter (refined anyway, as Dexonomy does) and the
+    GPU-filter causes counted with every bit (a candidate may fail several)."""
+    from mjx_graspadmm.admm import GPU_CAUSES
+
+    out = {"all": Counter(), "by_set": {}, "by_size": {}, "init_invalid": 0,
+           "gpu_filter_any_cause": Counter()}
+    for r in records:
+        lab = stage_label(r)
+        out["all"][lab] += 1
+        out["by_set"].setdefault(sets.get(r["object"], "other"), Counter())[lab] += 1
+        out["by_size"].setdefault(f"{r['size']:g}", Counter())[lab] += 1
+        out["init_invalid"] += int(not r.get("init_valid", True))
+        if r["stage"] == "gpu_filter":
+            for bit, name in GPU_CAUSES.items():
+                if r.get("gpu_cause", 0) & bit:
+                    out["gpu_filter_any_cause"][name] += 1
+
+    def plain(c):
+        return dict(sorted(c.items()))
+    return {"all": plain(out["all"]), "by_set": {k: plain(v) for k, v in out["by_set"].items()},
+            "by_size": {k: plain(v) for k, v in sorted(out["by_size"].items())},
+            "init_invalid": out["init_invalid"],
+            "gpu_filter_any_cause": plain(out["gpu_filter_any_cause"])}
+
+
+def funnel_table(methods: dict) -> str:
+    """Markdown funnel: one row per stage label, one column per method (attempts)."""
+    labels = sorted({lab for m in methods.values() for lab in m["funnel"]["all"]},
+                    key=lambda x: (x != "ok", x))
+    lines = ["| first failing stage | " + " | ".join(methods) + " |",
+             "| --- " * (len(methods) + 1) + "|"]
+    for lab in labels:
+        lines.append(f"| {lab} | " + " | ".join(str(m["funnel"]["all"].get(lab, 0))
+                                                  for m in methods.values()) + " |")
+    lines.append("| (initialisation: no filter passed) | " + " | ".join(
+        str(m["funnel"]["init_invalid"]) for m in methods.values()) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figures_from(records, seconds, sets=None):
     from mjx_graspadmm import metrics
 
     out = {}
@@ -180,7 +250,8 @@ def figures_from(records, seconds):
                   "attempts": s["attempts"], "successes": s["successes"],
                   "attempts_per_s": s.get("attempts_per_s", float("nan")),
                   "successes_per_s": s.get("successes_per_s", float("nan")),
-                  "stages": dict(Counter(r["stage"] for r in recs))}
+                  "stages": dict(Counter(r["stage"] for r in recs)),
+                  "funnel": funnel(recs, sets or {})}
     return out
 
 
@@ -220,7 +291,7 @@ def setup(args, methods: int, extra=()):
     objs = pipe.load_objects()
     if args.quick:
         objs = [o for o in objs if o.name in ("builtin_cylinder", "builtin_mug")]
-    objs = objs[::args.stride]
+    objs = objs[args.offset::args.stride]
     if args.limit:
         objs = objs[:args.limit]
     return pipe, objs
@@ -231,6 +302,8 @@ def add_common(ap):
     ap.add_argument("--attempts", type=int, default=8, help="attempts per object-size")
     ap.add_argument("--stride", type=int, default=1,
                     help="every S-th object of the sorted list (spread a subset over the sets)")
+    ap.add_argument("--offset", type=int, default=0,
+                    help="start the stride at this object (split a run: --stride 2 --offset 0/1)")
     ap.add_argument("--limit", type=int, default=0, help="first N objects only (0 = all)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: built-in cylinder and mug, size 0.1, 4 attempts")
@@ -243,32 +316,63 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_common(ap)
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--save-records", default="", metavar="JSON",
+                    help="also write every attempt's record (merge split runs with --merge)")
+    ap.add_argument("--merge", nargs="+", default=[], metavar="JSON",
+                    help="no run: figures from the records of split runs (--save-records)")
     args = ap.parse_args(argv)
+    import json
+
     import jax
 
-    backend = jax.default_backend()
-    pipe, objs = setup(args, len(args.methods))
-    cfg = pipe.cfg
-    print(f"{len(objs)} objects x {len(cfg.objects.sizes)} sizes x {cfg.init.attempts} attempts, "
-          f"methods {args.methods}", flush=True)
-    records, seconds, wall = run_methods(pipe, objs, args.methods,
-                                         method_params(cfg, args.methods),
-                                         log=lambda s: print(s, flush=True))
-    methods = figures_from(records, seconds)
+    if args.merge:
+        parts = [json.loads(Path(p).read_text()) for p in args.merge]
+        backend, setting = parts[0]["backend"], dict(parts[0]["setting"])
+        setting["objects"] = [o for p in parts for o in p["setting"]["objects"]]
+        records = {n: [r for p in parts for r in p["records"][n]] for n in parts[0]["records"]}
+        seconds = {n: sum(p["seconds"][n] for p in parts) for n in records}
+        wall = sum(p["wall_s"] for p in parts)
+        sets = {k: v for p in parts for k, v in p["sets"].items()}
+        hardware = parts[0].get("hardware")
+    else:
+        backend = jax.default_backend()
+        pipe, objs = setup(args, len(args.methods))
+        cfg = pipe.cfg
+        print(f"{len(objs)} objects x {len(cfg.objects.sizes)} sizes x {cfg.init.attempts} "
+              f"attempts, methods {args.methods}", flush=True)
+        sets = {o.name: object_set(o) for o in objs}
+        setting = {"objects": [o.name for o in objs], "sizes": list(cfg.objects.sizes),
+                   "attempts": cfg.init.attempts, "hypotheses": cfg.init.hypotheses}
+        hardware = None
+
+        def save(records, seconds, wall):  # after every object-size: a cut-off run keeps them
+            from bench._common import hardware as hw
+            done = sorted({r["object"] for r in records[args.methods[0]]})
+            tmp = Path(args.save_records + ".tmp")
+            tmp.write_text(json.dumps(
+                {"backend": backend, "setting": {**setting, "objects": done},
+                 "records": records, "seconds": seconds, "wall_s": wall, "sets": sets,
+                 "hardware": hw(backend)}))
+            tmp.replace(args.save_records)
+
+        records, seconds, wall = run_methods(pipe, objs, args.methods,
+                                             method_params(cfg, args.methods),
+                                             log=lambda s: print(s, flush=True),
+                                             on_unit=save if args.save_records else None)
+    methods = figures_from(records, seconds, sets)
     print(table(methods, PAPER))
+    print(funnel_table(methods))
     prefix = f"{backend}.quick" if args.quick else backend
     prefix += f".{args.label}" if args.label else ""
     figures = {f"{prefix}.methods": methods, f"{prefix}.wall_s": wall,
-               f"{prefix}.setting": {"objects": [o.name for o in objs],
-                                     "sizes": list(cfg.objects.sizes),
-                                     "attempts": cfg.init.attempts,
-                                     "hypotheses": cfg.init.hypotheses}}
+               f"{prefix}.setting": setting}
     if "admm" in methods and "fixed_contact" in methods:
         figures[f"{prefix}.admm_minus_baseline_gsr"] = (methods["admm"]["gsr"]
                                                         - methods["fixed_contact"]["gsr"])
-    print("wrote", write_results("quality", prefix, figures, backend))
+    print("wrote", write_results("quality", prefix, figures, backend, measured_on=hardware))
     Path(__file__).with_name("results").joinpath(
-        f"quality_table_{prefix.replace('.', '_')}.md").write_text(table(methods, PAPER))
+        f"quality_table_{prefix.replace('.', '_')}.md").write_text(
+            table(methods, PAPER) + "\n" + funnel_table(methods))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ quality: {num_edges: 4, loop_mu: 0.1, loop_mu_t: 0.0, loop_lb: 0.01, loop_iterat
 scene:
   opt_timestep: 0.002
   opt_weld_torquescale: 10.0
+  opt_weld_solimp: [0.01, 0.095, 1.0, 0.5, 2.0]
   opt_kp: 5.0
   joint_margin: 0.1
   hand_solref: [0.005, 1.0]

@@ -46,6 +46,16 @@ _KIND_CODES = {int(mujoco.mjtGeom.mjGEOM_SPHERE): 0, int(mujoco.mjtGeom.mjGEOM_C
 _KINDS = (geometry.SPHERE, geometry.CAPSULE, geometry.CYLINDER, geometry.BOX)
 
 
+# Why the GPU filter rejected a candidate (bits of ``RefineResult.gpu_cause``; 0 = passed).
+GPU_MJX_PENETRATION = 1     # MJX hand-object penetration > admm.gpu_max_penetration
+GPU_SPHERE_PENETRATION = 2  # covering-sphere penetration > admm.gpu_max_sphere_penetration
+GPU_GROUP_DISTANCE = 4      # a required group farther than validate.contact_tolerance
+GPU_METRIC = 8              # QP metric e > quality.filter_threshold
+GPU_NOT_FINITE = 16         # non-finite pose or metric
+GPU_CAUSES = {GPU_MJX_PENETRATION: "mjx_penetration", GPU_SPHERE_PENETRATION: "sphere_penetration",
+              GPU_GROUP_DISTANCE: "group_distance", GPU_METRIC: "metric",
+              GPU_NOT_FINITE: "not_finite"}
+
 # ---------------------------------------------------------------------------------------------
 # fixed-shape object collision data
 
@@ -183,6 +193,7 @@ class RefineResult:
     penetration: np.ndarray
     groups_ok: np.ndarray
     gpu_pass: np.ndarray
+    gpu_cause: np.ndarray
     residual_trace: np.ndarray
     metric_trace: np.ndarray
     penetration_trace: np.ndarray
@@ -202,7 +213,11 @@ class _Static:
     num_groups: int
     sphere_geom: tuple = ()       # covering spheres of the hand's collision geoms: geom id,
     sphere_centre: tuple = ()     # centre in the geom frame (3 floats),
-    sphere_radius: tuple = ()     # radius
+    sphere_radius: tuple = ()     # radius,
+    sphere_group: tuple = ()      # group index of its body (-1: none),
+    sphere_slack: tuple = ()      # how far the geom's surface can stand out of the spheres (m)
+    object_geoms: tuple = ()      # the object's piece geoms and
+    object_meshes: tuple = ()     # their convex meshes (index into mesh_convex)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -403,16 +418,44 @@ def _refine(cfg: Config, st: _Static, length: int, mx, tensors, center, params, 
         return step(s, body_index, mask, params, it)
 
     state, traces = jax.lax.scan(body, state, jnp.arange(length))
-    return state, traces, _gpu_filter(cfg, st, tensors, center, state, body_index, mask,
+    return state, traces, _gpu_filter(cfg, st, mx, tensors, center, state, body_index, mask,
                                       required, params.filter_mu)
 
 
-def _covering_spheres(m: mujoco.MjModel, hand_geoms, spacing: float = 0.008) -> dict:
+def _sphere_slack(m: mujoco.MjModel, g: int, centres: np.ndarray, radii: np.ndarray) -> float:
+    """Largest distance from a point of geom ``g``'s surface to the union of its covering
+    spheres (m): the spheres lie inside the geom, so a geom within ``tol`` of the object has a
+    sphere within ``tol + slack`` of it."""
+    if len(radii) == 0:
+        return 0.0
+    t, size = int(m.geom_type[g]), m.geom_size[g]
+    G = mujoco.mjtGeom
+    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
+        r = float(size[0])
+        gap = float(np.max(np.diff(np.sort(centres[:, 2])))) if len(radii) > 1 else 0.0
+        bulge = r - np.sqrt(max(r * r - (gap / 2) ** 2, 0.0))
+        # a cylinder's rim stands out of its end spheres by r (sqrt 2 - 1)
+        return float(bulge + (r * (np.sqrt(2) - 1) if t == int(G.mjGEOM_CYLINDER) else 0.0))
+    if t == int(G.mjGEOM_BOX):
+        # sampled surface points against the sphere union (corners are the worst case)
+        h = size[:3]
+        grid = np.stack(np.meshgrid(*[np.linspace(-x, x, 9) for x in h], indexing="ij"),
+                        -1).reshape(-1, 3)
+        on_surface = grid[np.any(np.isclose(np.abs(grid), h), axis=1)]
+        d = np.linalg.norm(on_surface[:, None] - centres[None], axis=-1) - radii[None]
+        return float(np.max(np.min(d, axis=1)))
+    return 0.0
+
+
+def _covering_spheres(m: mujoco.MjModel, hand_geoms, body_group: dict,
+                      spacing: float = 0.008) -> dict:
     """Spheres covering the hand's primitive collision geoms (as in the initialisation's
-    penetration filter), as hashable tuples for :class:`_Static`."""
+    penetration filter), with each sphere's finger group (``body_group``: body id -> group
+    index) and its geom's slack (:func:`_sphere_slack`), as hashable tuples for
+    :class:`_Static`."""
     from mjx_graspadmm.init import _geom_spheres
 
-    geom, centre, radius = [], [], []
+    geom, centre, radius, group, slack = [], [], [], [], []
     for g in hand_geoms:
         if not is_collision_geom(m, int(g)):
             continue
@@ -420,44 +463,85 @@ def _covering_spheres(m: mujoco.MjModel, hand_geoms, spacing: float = 0.008) -> 
         geom += [int(g)] * len(r)
         centre += [tuple(float(x) for x in row) for row in c]
         radius += [float(x) for x in r]
+        group += [body_group.get(int(m.geom_bodyid[g]), -1)] * len(r)
+        slack += [_sphere_slack(m, int(g), c, r)] * len(r)
     return {"sphere_geom": tuple(geom), "sphere_centre": tuple(centre),
-            "sphere_radius": tuple(radius)}
+            "sphere_radius": tuple(radius), "sphere_group": tuple(group),
+            "sphere_slack": tuple(slack)}
 
 
-def _sphere_penetration(st: _Static, d: mjx.Data, tensors):
-    """Deepest penetration (m, >= 0) of the covering spheres into the object surface (mesh
-    tensors): independent of MJX's collision budget and exact for capsules, so it catches links
-    that MJX's narrow phase dropped (pair budget) or lost (a capsule axis deep inside a hull)."""
-    if not st.sphere_geom:
-        return jnp.zeros(())
+def _sphere_centres(st: _Static, d: mjx.Data):
+    """World centres (S, 3) of the hand's covering spheres."""
     g = jnp.asarray(st.sphere_geom)
-    x = d.geom_xpos[g] + jnp.einsum("sij,sj->si", d.geom_xmat[g],
-                                    jnp.asarray(st.sphere_centre, jnp.float32))
-    return geometry.sphere_penetration(tensors, x, jnp.asarray(st.sphere_radius, jnp.float32))
+    return d.geom_xpos[g] + jnp.einsum("sij,sj->si", d.geom_xmat[g],
+                                       jnp.asarray(st.sphere_centre, jnp.float32))
 
 
-def _gpu_filter(cfg: Config, st: _Static, tensors, center, state, body_index, mask, required,
-                filter_mu):
-    """Cheap plausibility checks before CPU validation: MJX penetration depth, every required
-    group having a hand contact point within the contact tolerance of the surface (MJX reports
-    distances only for touching pairs, and mesh margins are not supported, so the mesh tensors
-    measure it), and the QP metric with the filter's friction at the realised contacts."""
+def _piece_distance(st: _Static, mx: mjx.Model, d: mjx.Data, points):
+    """Lower bound (m) of the signed distance of ``points`` (S, 3) to the union of the MJX
+    object pieces (the collision geometry the CPU validation shares, up to the 1 mm
+    inflation), shape (S,): per piece the largest face-plane distance (exact inside and in
+    face regions, an underestimate near edges), then the smallest over the pieces. Real objects
+    often come with convex pieces that stand millimetres out of their surface mesh; contact is
+    judged on the pieces, as the validation does."""
+    out = []
+    for g, k in zip(st.object_geoms, st.object_meshes):
+        mesh = mx._impl.mesh_convex[k]
+        R, c = d.geom_xmat[g], d.geom_xpos[g]
+        local = (points - c) @ R                                   # (S, 3) in the geom frame
+        offset = jnp.sum(mesh.face_normal * mesh.face[:, 0], -1)   # (F,)
+        out.append(jnp.max(local @ mesh.face_normal.T - offset, axis=-1))
+    return jnp.min(jnp.stack(out), axis=0)
+
+
+def _group_distances(st: _Static, sphere_dist):
+    """Lower bound (m) of each finger group's distance to the object, shape (G,): its nearest
+    sphere minus the geom's slack (inf for a group without spheres)."""
+    group = jnp.asarray(st.sphere_group)
+    lower = sphere_dist - jnp.asarray(st.sphere_slack, jnp.float32)
+    return jnp.stack([jnp.min(jnp.where(group == k, lower, jnp.inf))
+                      for k in range(st.num_groups)])
+
+
+def _gpu_filter(cfg: Config, st: _Static, mx, tensors, center, state, body_index, mask,
+                required, filter_mu):
+    """Cheap plausibility checks before CPU validation, each a superset of the CPU check it
+    screens for: MJX penetration depth, the covering spheres' penetration into the surface
+    mesh, every required group having a link within the contact tolerance of the object pieces
+    (MJX reports distances only for touching pairs, and mesh margins are not supported, so the
+    pieces' face planes measure it), and the QP metric with the filter's friction at the
+    realised contacts."""
     def one(s, b, m, req, mu):
         d = s.data
         pen = _penetration(d, cfg.scene.mjx_object_inflation)
         p_h = _hand_world(st, d, b, s.p_h_local)
         hit = geometry.closest_point(tensors, p_h)
-        near = m & (hit.distance <= cfg.validate.contact_tolerance)
-        group = jnp.asarray(st.body_group)[b]
-        touched = jnp.stack([jnp.any(near & (group == g)) for g in range(st.num_groups)])
+        # A required finger touches when any of its links is within the contact tolerance of
+        # the pieces, as in the CPU validation (a sliding hand point may end off the patch).
+        if st.sphere_geom:
+            # Covering spheres: their penetration into the surface mesh (independent of MJX's
+            # collision budget and exact for capsules, so it catches links that MJX's narrow
+            # phase dropped or lost), and their distance to the pieces for the contact check.
+            x, r = _sphere_centres(st, d), jnp.asarray(st.sphere_radius, jnp.float32)
+            deep = geometry.sphere_penetration(tensors, x, r)
+            to_pieces = _piece_distance(st, mx, d, x) - r
+            touched = _group_distances(st, to_pieces) <= cfg.validate.contact_tolerance
+        else:
+            near = m & (hit.distance <= cfg.validate.contact_tolerance)
+            group = jnp.asarray(st.body_group)[b]
+            touched = jnp.stack([jnp.any(near & (group == g)) for g in range(st.num_groups)])
+            deep = jnp.zeros(())
         groups_ok = jnp.all(jnp.where(req, touched, True))
         e, _, ok = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality, mu=mu)
         finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
-        deep = _sphere_penetration(st, d, tensors)
-        gpu_pass = (finite & (pen <= cfg.admm.gpu_max_penetration) & groups_ok & ok
-                    & (deep <= cfg.admm.gpu_max_sphere_penetration))
+        a = cfg.admm
+        cause = (jnp.where(pen > a.gpu_max_penetration, GPU_MJX_PENETRATION, 0)
+                 | jnp.where(deep > a.gpu_max_sphere_penetration, GPU_SPHERE_PENETRATION, 0)
+                 | jnp.where(groups_ok, 0, GPU_GROUP_DISTANCE) | jnp.where(ok, 0, GPU_METRIC)
+                 | jnp.where(finite, 0, GPU_NOT_FINITE)).astype(jnp.int32)
+        gpu_pass = cause == 0
         return e, jnp.maximum(pen, jnp.where(deep > cfg.admm.gpu_max_sphere_penetration, deep,
-                                             0.0)), groups_ok, gpu_pass
+                                             0.0)), groups_ok, gpu_pass, cause
     return jax.vmap(one)(state, body_index, mask, required, filter_mu)
 
 
@@ -501,7 +585,11 @@ class Refiner:
             hand_body_ids=tuple(int(m.body(b).id) for b in hand.body_names),
             link_geom=tuple(link_geom), link_kind=tuple(link_kind),
             body_group=tuple(body_group), num_groups=len(group_names),
-            **_covering_spheres(m, self.scene.hand_geoms))
+            object_geoms=tuple(int(g) for g in self.scene.object_geoms),
+            object_meshes=tuple(int(m.geom_dataid[g]) for g in self.scene.object_geoms),
+            **_covering_spheres(m, self.scene.hand_geoms,
+                                {int(m.body(b).id): g for b, g in zip(hand.body_names,
+                                                                      body_group)}))
         self.group_names = group_names
         # The scan length is the larger of the two modes' iteration counts, so ADMM variants
         # and the fixed-contact baseline share one compiled program.
@@ -543,7 +631,7 @@ class Refiner:
             mx, tensors, center, params, f32(cands.root_pos), f32(cands.root_quat), f32(cands.joints),
             jnp.asarray(cands.body_index, jnp.int32), f32(cands.hand_points),
             f32(cands.object_points), jnp.asarray(cands.mask, bool), jnp.asarray(required, bool))
-        e, pen, groups_ok, gpu_pass = (np.asarray(x) for x in filt)
+        e, pen, groups_ok, gpu_pass, cause = (np.asarray(x) for x in filt)
         d = state.data
         r = self.static.root_qpos_adr
         qpos = np.asarray(d.qpos)
@@ -553,6 +641,6 @@ class Refiner:
             hand_points=np.asarray(state.p_h_local), object_points=np.asarray(state.p_o),
             object_normals=np.asarray(state.n_o), mask=np.asarray(cands.mask),
             body_index=np.asarray(cands.body_index), template=np.asarray(cands.template),
-            metric=e, penetration=pen, groups_ok=groups_ok, gpu_pass=gpu_pass,
+            metric=e, penetration=pen, groups_ok=groups_ok, gpu_pass=gpu_pass, gpu_cause=cause,
             residual_trace=np.asarray(traces[0]), metric_trace=np.asarray(traces[1]),
             penetration_trace=np.asarray(traces[2]))

@@ -82,6 +82,9 @@ class SceneConfig:
 
     opt_timestep: float = 0.002
     opt_weld_torquescale: float = 10.0
+    # Dexonomy's optimisation weld is deliberately loose (solimp d0 0.01 .. dmax 0.095 over a
+    # 1 m width), so the spring forces can move the wrist as well as the fingers.
+    opt_weld_solimp: tuple[float, float, float, float, float] = (0.01, 0.095, 1.0, 0.5, 2.0)
     opt_kp: float = 5.0
     joint_margin: float = 0.1
     hand_solref: tuple[float, float] = (0.005, 1.0)

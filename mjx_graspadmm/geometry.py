@@ -266,12 +266,17 @@ def project_to_surface(tensors, points):
     return hit.point, hit.normal
 
 
+def sphere_distance(tensors, centres, radii):
+    """Signed distance (m) of each sphere (centres (S, 3), radii (S,)) to the object surface:
+    the centre's signed distance (negative inside) minus the radius; shape (S,)."""
+    hit = closest_point(tensors, centres)
+    return jnp.where(hit.inside, -hit.distance, hit.distance) - radii
+
+
 def sphere_penetration(tensors, centres, radii):
     """Deepest penetration (m, >= 0) of spheres (centres (S, 3), radii (S,)) into the object:
     max over spheres of radius minus the centre's signed distance (negative inside)."""
-    hit = closest_point(tensors, centres)
-    signed = jnp.where(hit.inside, -hit.distance, hit.distance)
-    return jnp.maximum(jnp.max(radii - signed), 0.0)
+    return jnp.maximum(jnp.max(-sphere_distance(tensors, centres, radii)), 0.0)
 
 
 # ---------------------------------------------------------------------------------------------

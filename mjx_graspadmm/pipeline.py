@@ -76,6 +76,8 @@ RESULT_FIELDS = ("root_pos", "root_quat", "joints", "hand_points", "object_point
                  "object_normals", "mask", "body_index", "template", "metric", "penetration",
                  "gpu_pass")
 TRACE_FIELDS = ("residual", "metric", "penetration")
+# Optional result fields (zeros when a refiner does not report them).
+OPTIONAL_RESULT_FIELDS = {"gpu_cause": np.int32}
 
 
 _INIT_FNS: dict = {}
@@ -178,6 +180,9 @@ def result_to_numpy(res, n: int) -> dict:
         if v is None:
             raise ValueError(f"refine result has no field {f!r}")
         out[f] = _np(v)[:n]
+    for f, dtype in OPTIONAL_RESULT_FIELDS.items():
+        v = _get(res, f)
+        out[f] = np.zeros(n, dtype) if v is None else _np(v)[:n].astype(dtype)
     traces = _get(res, "traces")
     for f in TRACE_FIELDS:
         v = _get(traces, f) if traces is not None else None
@@ -588,6 +593,7 @@ class Pipeline:
             "metric": res["metric"].astype(np.float32),
             "penetration": res["penetration"].astype(np.float32),
             "gpu_pass": res["gpu_pass"].astype(bool), "refine_error": errors,
+            "gpu_cause": res.get("gpu_cause", np.zeros(len(tmpl), np.int32)).astype(np.int32),
             "init_valid": cands.valid.astype(bool),
             "init_metric": cands.metric.astype(np.float32),
             "trace_residual": res["trace_residual"], "trace_metric": res["trace_metric"],
@@ -836,7 +842,7 @@ def _identity_result(cands) -> dict:
             "object_normals": _np(cands.object_normals), "mask": _np(cands.mask),
             "body_index": _np(cands.body_index), "template": _np(cands.template),
             "metric": _np(cands.metric), "penetration": _np(cands.penetration),
-            "gpu_pass": _np(cands.valid).astype(bool),
+            "gpu_pass": _np(cands.valid).astype(bool), "gpu_cause": np.zeros(n, np.int32),
             "trace_residual": np.zeros((0, n), np.float32),
             "trace_metric": np.zeros((0, n), np.float32),
             "trace_penetration": np.zeros((0, n), np.float32)}

@@ -177,9 +177,18 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
         geom.solimp = list(cfg.hand_solimp)
         geom.margin = 0.0
         geom.gap = 0.0
-    _add_weld(spec, hand, cfg.opt_weld_torquescale)
+    # Dexonomy's optimisation scene gives joint limits the same stiff solref/solimp as contacts.
+    for joint in spec.joints:
+        if joint.type != mujoco.mjtJoint.mjJNT_FREE:
+            joint.solref_limit = list(cfg.hand_solref)
+            joint.solimp_limit = list(cfg.hand_solimp)
+    _add_weld(spec, hand, cfg.opt_weld_torquescale, solimp=cfg.opt_weld_solimp)
     body = spec.worldbody.add_body(name=OBJECT_BODY)
-    _add_object_pieces(spec, body, pieces, max_hull_vertices, contype=0, conaffinity=1, condim=1)
+    # The object pieces carry the hand's solref/solimp too: MuJoCo averages the two geoms'
+    # parameters, and the default 0.02 s time constant on the object side would let links
+    # sink ~2.5x deeper under the spring forces.
+    _add_object_pieces(spec, body, pieces, max_hull_vertices, contype=0, conaffinity=1, condim=1,
+                       solref=list(cfg.hand_solref), solimp=list(cfg.hand_solimp))
     spec.add_numeric(name="max_geom_pairs", data=[float(cfg.mjx_max_geom_pairs)])
     spec.add_numeric(name="max_contact_points", data=[float(cfg.mjx_max_contact_points)])
     return _finish(spec, hand)

@@ -73,17 +73,28 @@ def _grasp_start(scene):
     return scene.qpos_for(np.array([0.0611 + 0.02, 0, 0.03]), quat, np.zeros(16))
 
 
-def test_weld_holds_root_and_fingers_touch_on_cpu(opt_scene):
+def test_loose_weld_holds_idle_root_and_yields_to_contact_on_cpu(opt_scene):
+    """Dexonomy's optimisation weld (solimp 0.01..0.095) keeps a hand holding its pose near its
+    mocap, within 5 mm over 500 steps (measured 2.3 mm), yet lets forces move the wrist: fingers
+    closing on the fixed cube push the root > 2 cm away (measured 5.8 cm) while the hand stays
+    finite and in contact."""
     m = opt_scene.model
-    d = mujoco.MjData(m)
-    d.qpos[:] = _grasp_start(opt_scene)
-    mujoco.mj_forward(m, d)
-    d.mocap_pos[0] = d.xpos[1]
-    d.mocap_quat[0] = d.xquat[1]
-    d.ctrl[:] = [0, 1.2, 1.0, 0.8] * 3 + [1.0, 0.5, 0.5, 0.5]  # close the hand on the cube
-    mujoco.mj_step(m, d, 500)
-    assert np.linalg.norm(d.xpos[1] - d.mocap_pos[0]) < 0.01  # loose weld: within 1 cm
-    assert d.ncon > 0 and np.all(np.isfinite(d.qpos))
+    assert np.allclose(m.eq_solimp[0], [0.01, 0.095, 1.0, 0.5, 2.0])
+    moved = []
+    for ctrl in (None, [0, 1.2, 1.0, 0.8] * 3 + [1.0, 0.5, 0.5, 0.5]):
+        d = mujoco.MjData(m)
+        d.qpos[:] = _grasp_start(opt_scene)
+        mujoco.mj_forward(m, d)
+        d.mocap_pos[0] = d.xpos[1]
+        d.mocap_quat[0] = d.xquat[1]
+        d.ctrl[:] = d.qpos[opt_scene.joint_qpos_adr] if ctrl is None else ctrl
+        for _ in range(50):  # as in the refinement: velocities zeroed every 10 substeps
+            d.qvel[:] = 0
+            mujoco.mj_step(m, d, 10)
+        moved.append(np.linalg.norm(d.xpos[1] - d.mocap_pos[0]))
+        assert np.all(np.isfinite(d.qpos))
+    assert moved[0] < 5e-3 and moved[1] > 2e-2
+    assert d.ncon > 0
 
 
 def test_batched_mjx_step_under_jit_no_nan(opt_scene):

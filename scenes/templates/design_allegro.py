@@ -104,6 +104,12 @@ def design(names, diameter, q_init, free, seed=0, cylinder=False):
     return q, err, self_collision(q)
 
 
+# Fingertip apertures (diameter of the sphere / cylinder the pads sit on). "xlarge" (12 cm)
+# and "xxlarge" (15 cm) spread the hand for objects of 0.17-0.20 m half-diagonal, whose thinnest
+# graspable section is often wider than the 9 cm of "large".
+APERTURES = (("small", 0.04), ("mid", 0.06), ("large", 0.09), ("xlarge", 0.12),
+             ("xxlarge", 0.15))
+
 FINGER_JOINTS = {"ff": [0, 1, 2, 3], "mf": [4, 5, 6, 7], "rf": [8, 9, 10, 11],
                  "th": [12, 13, 14, 15]}
 REST = np.array([0, 0.3, 0.3, 0.3] * 3 + [0.9, 0.3, 0.3, 0.3])
@@ -122,7 +128,7 @@ def main():
     OUT.mkdir(exist_ok=True)
     fingers_by_k = {2: ["ff"], 3: ["ff", "mf"], 4: ["ff", "mf", "rf"]}
     for k, fingers in fingers_by_k.items():
-        for size, diameter in (("small", 0.04), ("mid", 0.06), ("large", 0.09)):
+        for size, diameter in APERTURES:
             names = [f"{f}_tip_pad" for f in fingers] + ["th_tip_pad"]
             free = np.zeros(16, bool)
             for f in fingers + ["th"]:
