@@ -107,7 +107,7 @@ def mug_case(cfg):
     templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
     frames = init.template_frames(hand, templates)
     obj = builtin_object("mug", cfg.objects).scaled(0.1)
-    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.init.surface_points, 0)
+    sp, sn = init.sample_surface(*obj.surface(), cfg.init.surface_points, 0)
     tensors = obj.tensors.to_jax()
     com = jnp.asarray(obj.center_of_mass, jnp.float32)
 

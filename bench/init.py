@@ -41,7 +41,7 @@ def main(argv=None):
     frames = init.template_frames(hand, templates)
     obj = builtin_object(args.object).scaled(args.size)
     cfg = dataclasses.replace(InitConfig(), hypotheses=args.hypotheses)
-    sp, sn = init.sample_surface(obj.vertices, obj.faces, cfg.surface_points, 0)
+    sp, sn = init.sample_surface(*obj.surface(), cfg.surface_points, 0)
     tensors = obj.tensors.to_jax()
     com = jnp.asarray(obj.center_of_mass, jnp.float32)
 

@@ -1,5 +1,5 @@
 # The paper's settings (GraspADMM, Allegro, type-unaware). Every key is documented in README.md
-# ("Configuration reference"); the constants come from PROTOCOL.md. tests/test_config.py checks
+# ("Configuration reference"); the constants come from the paper, Dexonomy and DexGraspBench. tests/test_config.py checks
 # that this file equals the built-in defaults.
 objects:
   sizes: [0.05, 0.08, 0.11, 0.14, 0.17, 0.2]
@@ -12,6 +12,8 @@ objects:
   grid_margin: 0.3
   coacd_threshold: 0.05
   cache_dir: ''
+  surface: auto
+  surface_tolerance: 0.01
 
 quality: {num_edges: 4, loop_mu: 0.1, loop_mu_t: 0.0, loop_lb: 0.01, loop_iterations: 50, loop_warmup_iterations: 0,
   filter_mu: 0.6, filter_mu_t: 0.0, filter_lb: 0.0, filter_iterations: 1500, filter_warmup_iterations: 500,

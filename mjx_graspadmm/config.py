@@ -49,6 +49,11 @@ class ObjectConfig:
     coacd_threshold: float = 0.05
     # Preprocessing cache folder ("" = ~/.cache/mjx_graspadmm).
     cache_dir: str = ""
+    # Refinement surface: "mesh", "pieces" (union of the validation pieces) or "auto" (the
+    # union when the pieces deviate from the mesh by more than surface_tolerance, p90,
+    # normalised units: 0.01 = 1 mm at size 0.1 m). See mjx_graspadmm.assets.objects.
+    surface: str = "auto"
+    surface_tolerance: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -247,6 +252,12 @@ def _check_semantics(cfg: Config, source: str) -> None:
         problems.append(f"admm.mode must be one of {_ADMM_MODES}, got {cfg.admm.mode!r}")
     if cfg.scene.mjx_impl not in _MJX_IMPLS:
         problems.append(f"scene.mjx_impl must be one of {_MJX_IMPLS}, got {cfg.scene.mjx_impl!r}")
+    if cfg.objects.surface not in ("auto", "mesh", "pieces"):
+        problems.append("objects.surface must be one of ('auto', 'mesh', 'pieces'), got "
+                        f"{cfg.objects.surface!r}")
+    if not cfg.objects.surface_tolerance >= 0:
+        problems.append(f"objects.surface_tolerance must be >= 0, got "
+                        f"{cfg.objects.surface_tolerance!r}")
     if cfg.quality.num_edges not in (4, 8):
         problems.append(f"quality.num_edges must be 4 or 8, got {cfg.quality.num_edges}")
     if cfg.admm.rho < 0:

@@ -442,7 +442,7 @@ class Pipeline:
         import jax.numpy as jnp
 
         from mjx_graspadmm import init
-        sp, sn = init.sample_surface(scaled.vertices, scaled.faces,
+        sp, sn = init.sample_surface(*scaled.surface(),
                                      self.cfg.init.surface_points, seed)
         cands = self._init_fn(self.cfg.init.attempts)(
             scaled.tensors.to_jax(), self.frames, sp, sn,

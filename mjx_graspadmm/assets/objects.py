@@ -36,6 +36,19 @@ CoACD (only for objects without pieces) runs with ``threshold = ObjectConfig.coa
 cpu_max_hull_vertices``, ``preprocess_mode="auto"``, ``resolution=2000``, MCTS defaults and
 ``seed=0``.
 
+Refinement surface (``ObjectConfig.surface``): the ADMM targets, their normals, the
+initialisation's surface samples and the penetration checks use one surface, ``vertices`` /
+``faces`` / ``tensors`` of the asset. ``mesh`` is the input surface mesh; ``pieces`` is the
+outer surface of the union of the CPU validation pieces (a boolean union by manifold3d), i.e.
+the object the validation simulates; ``auto`` (default) takes the union when the pieces stand
+out of (or sink into) the mesh by more than ``surface_tolerance`` (90th percentile of the
+distance of points sampled on the pieces' surfaces to the mesh, normalised units). Real
+objects often ship collision pieces millimetres off their meshes (YCB cracker box 1.8 mm
+median, 025_mug 3.4 mm median / 10.5 mm p90, at size 0.1 m): targets on the mesh would then lie
+inside the geometry the hand collides with. ``info["surface"]`` records the choice and
+``info["piece_mesh_p90"]`` the measured deviation. The centre of mass always comes from the
+input mesh.
+
 Cache: every preprocessing result is stored as one ``.npz`` in ``ObjectConfig.cache_dir``
 ("" = ``~/.cache/mjx_graspadmm``), keyed by a SHA-256 of the input files' bytes and every
 parameter that changes the result; a cache hit does no preprocessing (``from_cache`` is True);
@@ -58,7 +71,7 @@ import numpy as np
 from ..config import ObjectConfig
 from .meshtensor import MeshTensors, build_mesh_tensors
 
-CACHE_VERSION = "objects-v1"
+CACHE_VERSION = "objects-v2"
 MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
 
@@ -79,6 +92,14 @@ class ScaledObject:
     gpu_pieces: np.ndarray
     gpu_piece_mask: np.ndarray
     tensors: MeshTensors
+    surface_vertices: np.ndarray | None = None   # the refinement surface (None: the mesh)
+    surface_faces: np.ndarray | None = None
+
+    def surface(self) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices, faces) of the refinement surface (metres): what ``tensors`` hold."""
+        if self.surface_vertices is None:
+            return self.vertices, self.faces
+        return self.surface_vertices, self.surface_faces
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,8 +111,10 @@ class ObjectAsset:
     norm_center (3,), norm_scale: original = normalised * norm_scale + norm_center.
     pieces: tuple of (n_i, 3) arrays, convex hull vertices for the CPU validation scene.
     gpu_pieces (P, V, 3), gpu_piece_mask (P,) bool: the MJX scene's pieces.
-    tensors: :class:`MeshTensors` (scale 1) for closest-point queries.
+    tensors: :class:`MeshTensors` (scale 1) for closest-point queries, built from the
+    refinement surface (see the module docstring: the mesh, or the pieces' union).
     info: statistics (hull deviations, simplification, certified closest-point margin, ...).
+    surface_vertices / surface_faces: the refinement surface when it is not the mesh, else None.
     """
 
     name: str
@@ -109,13 +132,17 @@ class ObjectAsset:
     tensors: MeshTensors
     info: dict = field(default_factory=dict)
     from_cache: bool = False
+    surface_vertices: np.ndarray | None = None
+    surface_faces: np.ndarray | None = None
 
     def scaled(self, size: float) -> ScaledObject:
         """The object at ``size`` metres (bounding-box half-diagonal)."""
         s = float(size)
+        sv = None if self.surface_vertices is None else self.surface_vertices * s
         return ScaledObject(self.name, s, self.vertices * s, self.faces, self.center_of_mass * s,
                             tuple(p * s for p in self.pieces), self.gpu_pieces * s,
-                            self.gpu_piece_mask, self.tensors.with_scale(s))
+                            self.gpu_piece_mask, self.tensors.with_scale(s), sv,
+                            self.surface_faces)
 
     def mesh_tensors(self, size: float = 1.0) -> MeshTensors:
         """Mesh tensors with ``scale = size`` (shapes independent of the object)."""
@@ -306,6 +333,44 @@ def merge_pieces(pieces: list[np.ndarray], target: int) -> list[np.ndarray]:
     return [store[k] for k in sorted(store)]
 
 
+def piece_mesh_deviation(tensors: MeshTensors, pieces: Sequence[np.ndarray],
+                         samples: int = 400) -> float:
+    """How far the pieces stand out of the surface of ``tensors``: the 90th percentile of the
+    signed distance (normalised units, > 0 outside) of points sampled evenly on the pieces'
+    hull surfaces (seeded, deterministic). Faces shared by adjacent pieces lie inside the
+    object and count as negative."""
+    import jax.numpy as jnp
+    import trimesh
+
+    from mjx_graspadmm import geometry
+
+    rng = np.random.default_rng(0)
+    pts = []
+    for p in pieces:
+        h = _hull(p)
+        pts.append(trimesh.sample.sample_surface(
+            trimesh.Trimesh(np.asarray(p), h.simplices, process=False),
+            samples, seed=rng)[0])
+    hit = geometry.closest_point(tensors, jnp.asarray(np.concatenate(pts), jnp.float32))
+    signed = np.where(np.asarray(hit.inside), -1.0, 1.0) * np.asarray(hit.distance)
+    return float(np.percentile(signed, 90))
+
+
+def pieces_union(pieces: Sequence[np.ndarray]):
+    """(vertices, faces) of the outer surface of the union of convex pieces, or None when the
+    boolean union fails (manifold3d, trimesh's exact and robust boolean engine)."""
+    import trimesh
+
+    try:
+        hulls = [trimesh.convex.convex_hull(np.asarray(p, np.float64)) for p in pieces]
+        u = hulls[0] if len(hulls) == 1 else trimesh.boolean.union(hulls, engine="manifold")
+    except Exception:  # noqa: BLE001 - any failure keeps the mesh (recorded in info)
+        return None
+    if len(u.faces) == 0 or not u.is_watertight:
+        return None
+    return np.asarray(u.vertices, np.float64), np.asarray(u.faces, np.int64)
+
+
 def coacd_pieces(vertices: np.ndarray, faces: np.ndarray, cfg: ObjectConfig) -> list[np.ndarray]:
     """Convex decomposition with CoACD (see the module docstring for its parameters)."""
     import coacd
@@ -327,7 +392,8 @@ def coacd_pieces(vertices: np.ndarray, faces: np.ndarray, cfg: ObjectConfig) -> 
 def _params(cfg: ObjectConfig) -> dict:
     return {k: getattr(cfg, k) for k in (
         "num_pieces", "gpu_max_hull_vertices", "cpu_max_hull_vertices", "max_faces",
-        "grid_resolution", "max_faces_per_cell", "grid_margin", "coacd_threshold")}
+        "grid_resolution", "max_faces_per_cell", "grid_margin", "coacd_threshold", "surface",
+        "surface_tolerance")}
 
 
 def cache_dir(cfg: ObjectConfig) -> Path:
@@ -425,10 +491,27 @@ def _build(name, v, f, pieces, cfg, sources, content_hash, extra_info, label) ->
         cpu.append(s)
         cdev = max(cdev, d)
     gpu, mask, gdev, nmerged = _gpu_pieces(hulls, cfg)
-    tensors, tinfo, _ = build_mesh_tensors(
-        np.asarray(mesh.vertices), np.asarray(mesh.faces), max_faces=cfg.max_faces,
-        grid_resolution=cfg.grid_resolution, max_faces_per_cell=cfg.max_faces_per_cell,
-        grid_margin=cfg.grid_margin)
+
+    def tensors_of(sv, sf):
+        return build_mesh_tensors(sv, sf, max_faces=cfg.max_faces,
+                                  grid_resolution=cfg.grid_resolution,
+                                  max_faces_per_cell=cfg.max_faces_per_cell,
+                                  grid_margin=cfg.grid_margin)
+
+    surf_v, surf_f = np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64)
+    tensors, tinfo, _ = tensors_of(surf_v, surf_f)
+    info["surface"] = "mesh"
+    if cfg.surface != "mesh":
+        dev = piece_mesh_deviation(tensors, cpu)
+        info["piece_mesh_p90"] = dev
+        if cfg.surface == "pieces" or dev > cfg.surface_tolerance:
+            union = pieces_union(cpu)
+            if union is None:
+                info["surface_warning"] = "union of the pieces failed; kept the mesh"
+            else:
+                surf_v, surf_f = union
+                tensors, tinfo, _ = tensors_of(surf_v, surf_f)
+                info["surface"] = "pieces"
     info.update({"num_input_pieces": len(hulls), "num_gpu_pieces": nmerged,
                  "cpu_hull_max_deviation": cdev, "gpu_hull_max_deviation": gdev,
                  "half_diagonal_original": half_diag, **{"tensor_" + k: val for k, val in
@@ -437,10 +520,12 @@ def _build(name, v, f, pieces, cfg, sources, content_hash, extra_info, label) ->
         info["warning"] = (f"closest-point exactness certified within "
                            f"{tinfo['certified_margin']:.3f} (< grid_margin {cfg.grid_margin})")
     return ObjectAsset(name=name, sources=tuple(sources), content_hash=content_hash,
-                       vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces, np.int64),
-                       center_of_mass=com, norm_center=center, norm_scale=half_diag,
+                       vertices=np.asarray(mesh.vertices),
+                       faces=np.asarray(mesh.faces, np.int64), center_of_mass=com, norm_center=center, norm_scale=half_diag,
                        watertight=watertight, pieces=tuple(cpu), gpu_pieces=gpu,
-                       gpu_piece_mask=mask, tensors=tensors, info=info, from_cache=False)
+                       gpu_piece_mask=mask, tensors=tensors, info=info, from_cache=False,
+                       surface_vertices=surf_v if info["surface"] == "pieces" else None,
+                       surface_faces=surf_f if info["surface"] == "pieces" else None)
 
 
 _REQUIRED = ("key", "vertices", "faces", "center_of_mass", "norm_center", "norm_scale",
@@ -458,6 +543,8 @@ def _save_cache(path: Path, key: str, a: ObjectAsset) -> None:
                     pieces_flat=np.concatenate(a.pieces), pieces_offsets=offs,
                     gpu_pieces=a.gpu_pieces, gpu_piece_mask=a.gpu_piece_mask,
                     info=np.asarray(json.dumps(a.info)), **a.tensors.to_npz_dict())
+        if a.surface_vertices is not None:
+            data.update(surface_vertices=a.surface_vertices, surface_faces=a.surface_faces)
         tmp = path.with_name(path.name + f".tmp{os.getpid()}")
         with open(tmp, "wb") as fh:
             np.savez(fh, **data)
@@ -483,7 +570,9 @@ def _load_cache(path: Path, key, name, sources, content_hash) -> ObjectAsset | N
                 watertight=bool(z["watertight"]),
                 pieces=tuple(flat[offs[i]:offs[i + 1]] for i in range(len(offs) - 1)),
                 gpu_pieces=z["gpu_pieces"], gpu_piece_mask=z["gpu_piece_mask"],
-                tensors=tensors, info=json.loads(str(z["info"])), from_cache=True)
+                tensors=tensors, info=json.loads(str(z["info"])), from_cache=True,
+                surface_vertices=z["surface_vertices"] if "surface_vertices" in z.files else None,
+                surface_faces=z["surface_faces"] if "surface_faces" in z.files else None)
         if not all(np.all(np.isfinite(np.asarray(x))) for x in
                    (a.vertices, a.gpu_pieces, tensors.triangles, tensors.corner_normals)):
             raise ValueError("non-finite values")
