@@ -38,6 +38,7 @@ from scipy.spatial import ConvexHull
 
 from mjx_graspadmm import geometry, quality
 from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
+from mjx_graspadmm.assets.objects import inflate_hull
 from mjx_graspadmm.config import Config
 from mjx_graspadmm.scene import build_optimisation_scene
 
@@ -101,30 +102,6 @@ def convex_piece(vertices: np.ndarray, max_vertices: int):
                       edge=jnp.asarray(pad(edge, E), jnp.int32),
                       edge_face_normal=jnp.asarray(pad(edge_fn, E), jnp.float32))
     return centre, float(np.linalg.norm(verts, axis=1).max()), mesh
-
-
-def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
-    """Hull vertices moved out so every face plane moves out by at least ``distance`` (m).
-
-    MJX rejects geom margins on meshes; inflating the collision hulls by the contact distance
-    plays the margin's part: the soft contact settles ``distance`` outside the true piece, so the
-    small penetration a soft contact needs stays outside the object of the CPU validation.
-    Each hull vertex moves along the mean normal of its faces, scaled so that its least-aligned
-    face still moves by ``distance`` (capped at 4x, for needle-sharp vertices).
-    """
-    pts = np.asarray(vertices, np.float64)
-    if distance <= 0:
-        return pts
-    hull = ConvexHull(pts)
-    normals = hull.equations[:, :3]
-    out = []
-    for v in hull.vertices:
-        faces = np.nonzero(np.any(hull.simplices == v, axis=1))[0]
-        n = normals[faces].sum(0)
-        n /= np.linalg.norm(n)
-        cos = float(np.clip((normals[faces] @ n).min(), 0.25, 1.0))
-        out.append(pts[v] + n * distance / cos)
-    return np.asarray(out)
 
 
 def object_model(base: mjx.Model, object_geoms: np.ndarray, pieces, max_vertices: int):

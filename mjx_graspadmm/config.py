@@ -52,7 +52,9 @@ class ObjectConfig:
     # Refinement surface: "mesh", "pieces" (union of the validation pieces) or "auto" (the
     # union when the pieces deviate from the mesh by more than surface_tolerance, p90,
     # normalised units: 0.01 = 1 mm at size 0.1 m). See mjx_graspadmm.assets.objects.
-    surface: str = "auto"
+    # "mesh" by default: on 4 real objects "auto" gained 1 grasp in 192 (noise), and the
+    # closest-point search still misses by up to 2.2 mm on one boolean union (built-in mug).
+    surface: str = "mesh"
     surface_tolerance: float = 0.01
 
 

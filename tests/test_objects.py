@@ -170,27 +170,32 @@ def test_broken_inputs(tmp_path, case, match):
 
 
 def test_refinement_surface_follows_fat_pieces(obj_cfg):
-    """Pieces standing out of the mesh (here a box's piece 6 % larger: 3.5 % of the
+    """With ``objects.surface=auto``, pieces standing out of the mesh (here a box's piece 6 % larger: 3.5 % of the
     half-diagonal beyond its faces, like the YCB pieces' 1.8-10 mm at 0.1 m) make the
     pieces' union the refinement surface: the tensors' surface then lies on the pieces
-    (piece-surface points within 1e-4 of it, was >= 0.02 on the mesh), while the mesh stays
+    (the pieces' corners within the 1e-3 seam growth of it, were >= 0.02 off the mesh), while the mesh stays
     the normalised input; pieces equal to the mesh keep the mesh (deviation <= 0)."""
     import jax.numpy as jnp
 
     from mjx_graspadmm import geometry
-    from mjx_graspadmm.assets.objects import make_asset
+    from mjx_graspadmm.assets.objects import UNION_SEAM, make_asset
 
+    import dataclasses
+
+    auto = dataclasses.replace(obj_cfg, surface="auto")
     box = trimesh.creation.box((0.1, 0.06, 0.04))
     v, f = np.asarray(box.vertices), np.asarray(box.faces)
-    fat = make_asset("fat_box", v, f, [v * 1.06], cfg=obj_cfg)
-    same = make_asset("same_box", v, f, [v], cfg=obj_cfg)
+    fat = make_asset("fat_box", v, f, [v * 1.06], cfg=auto)
+    same = make_asset("same_box", v, f, [v], cfg=auto)
+    assert make_asset("fat_box", v, f, [v * 1.06], cfg=obj_cfg).info["surface"] == "mesh"
     assert fat.info["surface"] == "pieces" and fat.info["piece_mesh_p90"] > 0.02
     assert same.info["surface"] == "mesh" and same.info["piece_mesh_p90"] <= 1e-6
-    _check_asset(fat, obj_cfg)
+    _check_asset(fat, auto)
     corners = fat.pieces[0]
     d = np.asarray(geometry.closest_point(fat.tensors, jnp.asarray(corners, jnp.float32))
                    .distance)
-    assert d.max() < 1e-4, d.max()
+    assert d.max() < UNION_SEAM + 1e-5, d.max()   # the union's seam growth, 1e-3
     sv, sf = fat.scaled(0.1).surface()
-    assert np.allclose(np.abs(sv).max(0), np.abs(corners).max(0) * 0.1, atol=1e-9)
+    assert np.allclose(np.abs(sv).max(0), (np.abs(corners).max(0) + UNION_SEAM) * 0.1,
+                       atol=1e-6)
     assert same.scaled(0.1).surface()[0] is not None

@@ -40,14 +40,14 @@ Refinement surface (``ObjectConfig.surface``): the ADMM targets, their normals, 
 initialisation's surface samples and the penetration checks use one surface, ``vertices`` /
 ``faces`` / ``tensors`` of the asset. ``mesh`` is the input surface mesh; ``pieces`` is the
 outer surface of the union of the CPU validation pieces (a boolean union by manifold3d), i.e.
-the object the validation simulates; ``auto`` (default) takes the union when the pieces stand
+the object the validation simulates; ``auto`` takes the union when the pieces stand
 out of (or sink into) the mesh by more than ``surface_tolerance`` (90th percentile of the
 distance of points sampled on the pieces' surfaces to the mesh, normalised units). Real
 objects often ship collision pieces millimetres off their meshes (YCB cracker box 1.8 mm
 median, 025_mug 3.4 mm median / 10.5 mm p90, at size 0.1 m): targets on the mesh would then lie
 inside the geometry the hand collides with. ``info["surface"]`` records the choice and
 ``info["piece_mesh_p90"]`` the measured deviation. The centre of mass always comes from the
-input mesh.
+input mesh. The default is ``mesh`` (see ``ObjectConfig.surface``).
 
 Cache: every preprocessing result is stored as one ``.npz`` in ``ObjectConfig.cache_dir``
 ("" = ``~/.cache/mjx_graspadmm``), keyed by a SHA-256 of the input files' bytes and every
@@ -71,7 +71,7 @@ import numpy as np
 from ..config import ObjectConfig
 from .meshtensor import MeshTensors, build_mesh_tensors
 
-CACHE_VERSION = "objects-v2"
+CACHE_VERSION = "objects-v3"
 MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
 
@@ -356,13 +356,43 @@ def piece_mesh_deviation(tensors: MeshTensors, pieces: Sequence[np.ndarray],
     return float(np.percentile(signed, 90))
 
 
+def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
+    """Hull vertices moved out so every face plane moves out by at least ``distance`` (m).
+
+    MJX rejects geom margins on meshes; inflating the collision hulls by the contact distance
+    plays the margin's part: the soft contact settles ``distance`` outside the true piece, so the
+    small penetration a soft contact needs stays outside the object of the CPU validation.
+    Each hull vertex moves along the mean normal of its faces, scaled so that its least-aligned
+    face still moves by ``distance`` (capped at 4x, for needle-sharp vertices).
+    """
+    pts = np.asarray(vertices, np.float64)
+    if distance <= 0:
+        return pts
+    hull = _hull(pts)
+    normals = hull.equations[:, :3]
+    out = []
+    for v in hull.vertices:
+        faces = np.nonzero(np.any(hull.simplices == v, axis=1))[0]
+        n = normals[faces].sum(0)
+        n /= np.linalg.norm(n)
+        cos = float(np.clip((normals[faces] @ n).min(), 0.25, 1.0))
+        out.append(pts[v] + n * distance / cos)
+    return np.asarray(out)
+
+
+# Pieces are grown by this much (normalised units; 0.1 mm at 0.1 m) before their union, so
+# pieces that only touch (shared faces, as procedural and CoACD decompositions have) fuse into
+# one shell instead of leaving coincident inner sheets.
+UNION_SEAM = 1e-3
+
+
 def pieces_union(pieces: Sequence[np.ndarray]):
     """(vertices, faces) of the outer surface of the union of convex pieces, or None when the
     boolean union fails (manifold3d, trimesh's exact and robust boolean engine)."""
     import trimesh
 
     try:
-        hulls = [trimesh.convex.convex_hull(np.asarray(p, np.float64)) for p in pieces]
+        hulls = [trimesh.convex.convex_hull(inflate_hull(p, UNION_SEAM)) for p in pieces]
         u = hulls[0] if len(hulls) == 1 else trimesh.boolean.union(hulls, engine="manifold")
     except Exception:  # noqa: BLE001 - any failure keeps the mesh (recorded in info)
         return None
