@@ -23,7 +23,10 @@ QCFG = QualityConfig()
 @pytest.fixture(scope="module")
 def setup():
     hand = load_hand("allegro_right")
-    templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
+    # The fingertip templates up to 9 cm aperture: the 12 and 15 cm ones are for objects of
+    # 0.14 m and more, and at 0.1 m they leave the median contact 7.0 mm off the box.
+    names = [f"fingertip_{k}_{a}" for k in (2, 3, 4) for a in ("small", "mid", "large")]
+    templates = stack_templates(load_templates(hand, names=names), hand)
     frames = init.template_frames(hand, templates)
     return hand, templates, frames, {o.name: o.scaled(SIZE) for o in builtin_objects()}
 
