@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One device call of the quality bench (issue 14): wheels from .whl, objects from
 # .devdata/objects.tar.xz (the shared data, packed because ../shared does not travel), the run
-# split by --stride $1 --offset $2, logs and records under $OUT; the bench is stopped at 560 s
+# split by --stride $1 --offset $2, logs and records under $OUT; the bench is stopped at $BENCH_TIMEOUT s (560)
 # (records are saved after every object-size, so a cut-off part keeps what it finished).
 # Usage on the device: bash bench/device/quality_gpu.sh STRIDE OFFSET [extra quality.py args]
 set -uo pipefail
@@ -11,7 +11,7 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 mkdir -p /tmp/data && tar xJf .devdata/objects.tar.xz -C /tmp/data || exit 1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-timeout 560 python3 -u bench/quality.py --data /tmp/data --methods admm fixed_contact --attempts 16 \
+timeout "${BENCH_TIMEOUT:-560}" python3 -u bench/quality.py --data /tmp/data --methods admm fixed_contact --attempts 16 \
   --stride "$stride" --offset "$off" --label "part$off" --save-records "$OUT/records_part$off.json" \
   "$@" 2>&1 | tee "$OUT/quality_part$off.log"
 cp bench/results/quality.json "$OUT/quality_part$off.json" 2>/dev/null
