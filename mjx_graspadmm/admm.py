@@ -517,8 +517,8 @@ def _gpu_filter(cfg: Config, st: _Static, mx, tensors, center, state, body_index
                  | jnp.where(groups_ok, 0, GPU_GROUP_DISTANCE) | jnp.where(ok, 0, GPU_METRIC)
                  | jnp.where(finite, 0, GPU_NOT_FINITE)).astype(jnp.int32)
         gpu_pass = cause == 0
-        return e, jnp.maximum(pen, jnp.where(deep > cfg.admm.gpu_max_sphere_penetration, deep,
-                                             0.0)), groups_ok, gpu_pass, cause
+        sphere_deep = jnp.where(cause & GPU_SPHERE_PENETRATION, deep, 0.0)
+        return e, jnp.maximum(pen, sphere_deep), groups_ok, gpu_pass, cause
     return jax.vmap(one)(state, body_index, mask, required, filter_mu)
 
 
