@@ -18,30 +18,54 @@ def ref(tmp_path_factory):
     return reference_run(tmp_path_factory)
 
 
-def test_render_writes_plot_and_grasp_images(ref, tmp_path):
-    import matplotlib.image
-    out = tmp_path / "pics"
+def _render(ref, out, backend, gl=None):
     env = dict(os.environ)
     env.pop("MUJOCO_GL", None)  # the module picks egl (GPU) or osmesa (CPU)
     env.pop("PYOPENGL_PLATFORM", None)
-    r = subprocess.run([sys.executable, "-m", "mjx_graspadmm.render", str(ref), "--max", "2",
-                        "--out", str(out), "--size", "160"], cwd=REPO_ROOT, env=env,
-                       capture_output=True, text=True, timeout=300)
+    if gl is not None:
+        env["MUJOCO_GL"] = gl
+    return subprocess.run([sys.executable, "-m", "mjx_graspadmm.render", str(ref), "--max", "2",
+                           "--out", str(out), "--size", "160", "--backend", backend],
+                          cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300)
+
+
+def _check_grasp_images(out):
+    """8 images (2 per object-size, 4 object-sizes), each showing the hand (tan) and the object
+    (blue) over >= 0.5 % of the pixels, in >= 5 distinct colours (not a blank frame)."""
+    import matplotlib.image
+    images = sorted((out / "grasps").rglob("*.png"))
+    assert len(images) == 8
+    for path in images[:2]:
+        img = matplotlib.image.imread(path)
+        assert img.shape[:2] == (160, 160)
+        px = (img[..., :3] * 255).astype(int).reshape(-1, 3)
+        assert len(np.unique(px // 32, axis=0)) >= 5
+        tan = (px[:, 0] > px[:, 2] + 40).mean()
+        blue = (px[:, 2] > px[:, 0] + 40).mean()
+        assert tan > 0.005 and blue > 0.005, (path, tan, blue)
+
+
+def test_render_without_opengl_falls_back_to_matplotlib(ref, tmp_path):
+    """MUJOCO_GL=disable hides every OpenGL backend, as on a machine without EGL or OSMesa:
+    the default backend (auto) still writes every picture, drawn by matplotlib."""
+    import matplotlib.image
+    out = tmp_path / "pics"
+    r = _render(ref, out, "auto", gl="disable")
     assert r.returncode == 0, r.stderr[-3000:]
+    assert "(matplotlib)" in r.stdout and "drew with matplotlib" in r.stderr, (r.stdout, r.stderr)
     # The convergence plot needs no OpenGL: 3 panels drawn from the (2, 8) traces.
     plot = matplotlib.image.imread(out / "convergence.png")
     assert plot.shape[0] > 200 and plot.shape[1] > 600 and plot[..., :3].std() > 0.05
-    images = sorted((out / "grasps").rglob("*.png")) if (out / "grasps").exists() else []
-    if not images:
+    _check_grasp_images(out)
+
+
+def test_render_with_mujoco_opengl(ref, tmp_path):
+    out = tmp_path / "pics"
+    r = _render(ref, out, "mujoco")
+    assert r.returncode == 0, r.stderr[-3000:]
+    if not (out / "grasps").exists():
         assert "offscreen rendering unavailable" in r.stderr, r.stderr[-2000:]
-        pytest.skip(f"grasp images: no OpenGL here ({r.stderr.strip().splitlines()[-1]}); "
-                    "install libosmesa6")
-    assert len(images) == 8  # 2 per object-size, 4 object-sizes
-    img = matplotlib.image.imread(images[0])
-    assert img.shape[:2] == (160, 160)
-    # Hand (tan) and object (blue) both visible: several distinct colours, not a blank frame.
-    px = (img[..., :3] * 255).astype(int).reshape(-1, 3)
-    assert len(np.unique(px // 32, axis=0)) >= 5
-    tan = (px[:, 0] > px[:, 2] + 40).mean()
-    blue = (px[:, 2] > px[:, 0] + 40).mean()
-    assert tan > 0.005 and blue > 0.005, (tan, blue)
+        pytest.skip(f"MuJoCo backend: no OpenGL here ({r.stderr.strip().splitlines()[-1]}); "
+                    "the matplotlib fallback is tested above")
+    assert "(mujoco)" in r.stdout
+    _check_grasp_images(out)
