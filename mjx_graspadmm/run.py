@@ -4,8 +4,10 @@ Runs :class:`mjx_graspadmm.pipeline.Pipeline` on ``run.objects`` with ``run.hand
 dataset to ``run.output`` (see README, "Output format"). Running the same command again resumes.
 
 Exit status: 0 done; 1 no object-size could be processed; 2 bad input found before any work
-(config key or value, hand files, templates, object spec, a different config in the output
-folder, missing refiner) -- the message names it.
+(config key or value, hand files, templates, object spec, the output folder, a different config
+in the output folder, missing refiner) -- the message names it; 3 the output could not be
+written any more (disk full, quota, read-only, I/O error): the run stopped with every complete
+object-size kept, and the same command resumes it.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import logging
 import os
 import sys
 
-from mjx_graspadmm.config import ConfigError, load_config
+from mjx_graspadmm.config import ConfigError, check_runtime, load_config
 
 log = logging.getLogger("mjx_graspadmm")
 
@@ -29,6 +31,7 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
     args = parser.parse_args(argv)
     try:
         cfg = load_config(args.config, args.overrides)
+        check_runtime(cfg)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -44,13 +47,16 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
     from mjx_graspadmm import distributed
     from mjx_graspadmm.assets.hands import HandError
     from mjx_graspadmm.assets.templates import TemplateError
-    from mjx_graspadmm.pipeline import Pipeline, PipelineError
+    from mjx_graspadmm.pipeline import OutputError, Pipeline, PipelineError
 
     try:
         cfg = distributed.resolve(cfg)
         distributed.initialize(cfg)
         pipe = Pipeline(cfg, refine_fn=refine_fn)
         summary = pipe.run()
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     except (ConfigError, HandError, TemplateError, PipelineError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -58,25 +64,27 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
     print(f"dataset: {summary.output} ({summary.units_done}/{summary.units_total} object-sizes; "
           f"stats in stats.md / stats.json)")
     if cfg.run.render > 0 and summary.units_done:
-        _render(summary.output, cfg.run.render)
+        _render(summary.output, cfg.run.render, cfg.run.render_backend)
     for name, reason in {**summary.objects_failed, **summary.units_failed}.items():
         print(f"failed: {name}: {reason}", file=sys.stderr)
     return 0 if summary.units_done else 1
 
 
-def _render(run_dir, per_unit: int) -> None:
+def _render(run_dir, per_unit: int, backend: str) -> None:
     """Grasp PNGs and convergence plots into RUN_DIR/render, in a child process: MuJoCo picks
-    its OpenGL backend (EGL / OSMesa) when first imported, which this process did long ago. A
-    machine without one gets a warning, never a failed run."""
+    its OpenGL backend (EGL / OSMesa) when first imported, which this process did long ago.
+    Without OpenGL, "auto" draws with matplotlib; a failure is a warning, never a failed run."""
     import subprocess
 
     r = subprocess.run([sys.executable, "-m", "mjx_graspadmm.render", str(run_dir),
-                        "--max", str(per_unit)], capture_output=True, text=True)
+                        "--max", str(per_unit), "--backend", backend],
+                       capture_output=True, text=True)
     print(r.stdout.strip().replace("images:", "pictures in render/: grasp images:"))
+    if "drew with matplotlib" in r.stderr:
+        log.debug("pictures: %s", r.stderr.strip())
     if r.returncode != 0 or "skipped" in r.stderr:
-        log.warning("pictures: %s; `python -m mjx_graspadmm.render %s` retries on a machine "
-                    "with EGL or OSMesa", (r.stderr.strip().splitlines() or ["failed"])[-1],
-                    run_dir)
+        log.warning("pictures: %s; `python -m mjx_graspadmm.render %s` retries",
+                    (r.stderr.strip().splitlines() or ["failed"])[-1], run_dir)
 
 
 if __name__ == "__main__":
