@@ -45,13 +45,17 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes, hook=None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp_name(path)
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    if hook is not None:
-        hook("before_replace")
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if hook is not None:
+            hook("before_replace")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # nothing partial is left (a SIGKILL leaves it: see resume)
+        raise
     return path
 
 

@@ -33,6 +33,7 @@ folder stops the run (exit 2) naming the keys that differ.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import hashlib
 import inspect
 import json
@@ -85,6 +86,26 @@ _INIT_FNS: dict = {}
 
 class PipelineError(RuntimeError):
     """Bad input found before any work (exit status 2)."""
+
+
+class OutputError(PipelineError):
+    """The output cannot be written any more (disk full, quota, read-only, I/O error): the run
+    stops at once (exit status 3). Every file already written is complete; resume continues."""
+
+
+# Write errors that no retry of the same object-size can fix.
+FATAL_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO})
+
+
+def _fatal_write(exc: BaseException) -> bool:
+    return isinstance(exc, OSError) and exc.errno in FATAL_WRITE_ERRNOS
+
+
+def _output_error(exc: OSError, out: Path) -> OutputError:
+    where = exc.filename or out
+    return OutputError(f"cannot write {where} ({exc.strerror or exc}); the run stopped, every "
+                       "complete object-size is kept; free space and run the same command "
+                       "again to resume")
 
 
 # --------------------------------------------------------------------------- test hook
@@ -666,11 +687,42 @@ class Pipeline:
             "use another run.output or delete the folder")
 
     # ------------------------------------------------------------------ run
+    def _check_output_path(self) -> None:
+        """run.output must be (or become) a folder: not a file, not below a file."""
+        out = self.out
+        for p in (out, *out.parents):
+            if p.exists() and not p.is_dir():
+                what = "is a file" if p == out else f"lies below the file {p}"
+                raise PipelineError(f"run.output {out} {what}; choose a folder")
+
+    def _prepare_output(self) -> None:
+        """Create run.output, or stop with a PipelineError naming the path when it cannot be
+        written (permissions, read-only file system, no space)."""
+        out = self.out
+        probe = out / f".write-probe-{os.getpid()}"
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            probe.write_bytes(b"probe")
+        except OSError as exc:
+            raise PipelineError(f"run.output {out}: cannot write there "
+                                f"({exc.strerror or exc})") from exc
+        finally:
+            probe.unlink(missing_ok=True)
+
     def run(self) -> RunSummary:
+        try:
+            return self._run()
+        except OSError as exc:
+            if _fatal_write(exc):  # a manifest, checkpoint or stats write
+                raise _output_error(exc, self.out) from exc
+            raise
+
+    def _run(self) -> RunSummary:
         cfg = self.cfg
+        self._check_output_path()
         self._check_resume()
         self.refiner()  # a missing refiner stops the run before any file is written
-        self.out.mkdir(parents=True, exist_ok=True)
+        self._prepare_output()
         stale = ds.remove_stale_temp_files(self.out)
         if stale:
             log.info("removed %d stale temporary file(s) of an interrupted run", stale)
@@ -690,6 +742,10 @@ class Pipeline:
                     state.done[u.key] = unit_info(ds.load_unit(path))
                 state.failed.pop(u.key, None)
             else:
+                if path.exists():
+                    log.warning("%s: incomplete or corrupt object-size file; recomputing it",
+                                path)
+                    path.unlink()
                 state.done.pop(u.key, None)
         state.failed = {k: r for k, r in state.failed.items()
                         if k in {u.key for u in units}}
@@ -761,6 +817,8 @@ class Pipeline:
         except PipelineError:
             raise
         except Exception as exc:  # noqa: BLE001 - recorded, the run goes on
+            if _fatal_write(exc):
+                raise _output_error(exc, self.out) from exc
             self._fail_unit(u, f"{type(exc).__name__}: {exc}", objects, units, state, files)
             return None
         log.debug("%s size %s: init + refine %.1f s", u.obj.name, u.size, time.time() - t0)
@@ -775,6 +833,8 @@ class Pipeline:
             path = ds.inside(self.out, u.relpath)
             ds.save_npz_atomic(path, arrays, hook=lambda _: kill_point("unit_tmp_written"))
         except Exception as exc:  # noqa: BLE001
+            if _fatal_write(exc):  # no other object-size could be written either
+                raise _output_error(exc, self.out) from exc
             self._fail_unit(u, f"{type(exc).__name__}: {exc}", objects, units, state, files)
             return
         kill_point("unit_written")

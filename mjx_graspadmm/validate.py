@@ -37,6 +37,9 @@ Per grasp, in order (the first failing stage ends it and names itself in ``Verdi
     direction (equivalent to the peers' reset-and-replay). Fails on the first direction where the
     object's frame moved >= ``max_translation`` or rotated >= ``max_rotation_deg`` from its
     initial pose (checked every ``check_every`` steps: early exit).
+``validate_error``
+    the simulation worker process died on this grasp twice (see
+    :meth:`Validator._simulate_in_processes`); the other grasps keep their verdicts.
 
 External grasps (peer files, ``filters=False``) come with their own pregrasp and squeeze poses;
 only penetration deeper than ``external_max_penetration`` is rejected before the disturbance test,
@@ -57,6 +60,7 @@ import multiprocessing
 import threading
 import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Mapping, Optional, Sequence
 
 import mujoco
@@ -70,7 +74,7 @@ DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)), ("-y", (
               ("+z", (0, 0, 1)), ("-z", (0, 0, -1)))
 
 STAGES = ("joint_limits", "penetration", "self_penetration", "contact", "qp", "pregrasp",
-          "disturbance", "ok")
+          "disturbance", "validate_error", "ok")
 
 
 @dataclasses.dataclass
@@ -549,33 +553,71 @@ class Validator:
         jobs = [(i, stage1[i][0], stage1[i][1], qps.get(i)) for i in todo]
         nproc = min(nw, len(jobs))
         if nproc > 1:
-            global _ACTIVE
-            _ACTIVE = (self, grasps)
-            ctx = multiprocessing.get_context("fork")
-            try:
-                with warnings.catch_warnings():
-                    # Forking a process that has JAX threads: safe here, the children only
-                    # run MuJoCo (the QP ran before, in this process).
-                    warnings.simplefilter("ignore", DeprecationWarning)
-                    warnings.filterwarnings("ignore", message=".*os.fork.*",
-                                            category=RuntimeWarning)
-                    with ProcessPoolExecutor(nproc, mp_context=ctx) as procs:
-                        sims = list(procs.map(_simulate_job, jobs, chunksize=1))
-            finally:
-                _ACTIVE = None
+            sims = self._simulate_in_processes(grasps, jobs, nproc)
         else:
             sims = [self._simulate_one(grasps, *job) for job in jobs]
         for (i, *_), v in zip(jobs, sims):
             stage1[i] = (v, None)
         return [v for v, _ in stage1]
 
+    def _simulate_in_processes(self, grasps: Grasps, jobs: list, nproc: int) -> list[Verdict]:
+        """The simulations in a forked process pool. A worker that dies (killed, out of memory,
+        a crash in MuJoCo) breaks the pool: the grasps that were being simulated at that moment
+        (marked in shared memory) are retried once, each alone in a fresh process, and recorded
+        as ``validate_error`` if that process dies too; the grasps not yet started go on in a
+        fresh pool. The other grasps keep their verdicts."""
+        global _ACTIVE
+        ctx = multiprocessing.get_context("fork")
+        started = ctx.RawArray("b", len(jobs))  # 1 = a worker began this grasp
+        sims: list = [None] * len(jobs)
 
-_ACTIVE = None  # (Validator, Grasps) for forked simulation workers
+        def run_pool(indices, size):
+            with ProcessPoolExecutor(size, mp_context=ctx) as procs:
+                futures = {k: procs.submit(_simulate_job, k) for k in indices}
+                for k, fut in futures.items():
+                    try:
+                        sims[k] = fut.result()
+                    except BrokenProcessPool:
+                        pass
+
+        _ACTIVE = (self, grasps, jobs, started)
+        try:
+            with warnings.catch_warnings():
+                # Forking a process that has JAX threads: safe here, the children only
+                # run MuJoCo (the QP ran before, in this process).
+                warnings.simplefilter("ignore", DeprecationWarning)
+                warnings.filterwarnings("ignore", message=".*os.fork.*", category=RuntimeWarning)
+                pending = list(range(len(jobs)))
+                for _ in range(3):  # a pool that dies with nothing started is retried twice
+                    run_pool(pending, min(nproc, len(pending)))
+                    lost = [k for k in pending if sims[k] is None]
+                    for k in (k for k in lost if started[k]):  # running when the pool died
+                        started[k] = 0
+                        run_pool([k], 1)
+                        if sims[k] is None:
+                            v = jobs[k][1]
+                            v.stage = "validate_error"
+                            v.detail = "the validation worker died twice on this grasp"
+                            sims[k] = v
+                    pending = [k for k in lost if sims[k] is None]
+                    if not pending:
+                        break
+                for k in pending:
+                    v = jobs[k][1]
+                    v.stage, v.detail = "validate_error", "the validation pool kept dying"
+                    sims[k] = v
+        finally:
+            _ACTIVE = None
+        return sims
 
 
-def _simulate_job(job):
-    val, grasps = _ACTIVE
-    return val._simulate_one(grasps, *job)
+_ACTIVE = None  # (Validator, Grasps, jobs, started flags) for forked simulation workers
+
+
+def _simulate_job(k: int):
+    val, grasps, jobs, started = _ACTIVE
+    started[k] = 1
+    return val._simulate_one(grasps, *jobs[k])
 
 
 _JAX_FNS: dict = {}
