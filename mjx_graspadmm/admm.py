@@ -26,14 +26,16 @@ arrays), piece frames and bounding radii; see :func:`object_model`.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
+import logging
 from functools import partial
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 from scipy.spatial import ConvexHull
 
 from mjx_graspadmm import geometry, quality
@@ -41,6 +43,22 @@ from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
 from mjx_graspadmm.assets.objects import inflate_hull
 from mjx_graspadmm.config import Config
 from mjx_graspadmm.scene import build_optimisation_scene
+
+log = logging.getLogger(__name__)
+
+
+def _import_mjx():
+    """``mujoco.mjx``, whose optional warp backend prints "Failed to import warp" on stdout
+    when warp-lang is absent: the lines go to this module's log at DEBUG instead."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        from mujoco import mjx as module
+    for line in buf.getvalue().splitlines():
+        log.debug("mujoco.mjx: %s", line)
+    return module
+
+
+mjx = _import_mjx()
 
 _KIND_CODES = {int(mujoco.mjtGeom.mjGEOM_SPHERE): 0, int(mujoco.mjtGeom.mjGEOM_CAPSULE): 1,
                int(mujoco.mjtGeom.mjGEOM_CYLINDER): 2, int(mujoco.mjtGeom.mjGEOM_BOX): 3}
