@@ -35,7 +35,7 @@ scene:
   object_mass: 0.1
   friction: 0.6
   torsional_friction: 0.02
-  mjx_max_geom_pairs: 8
+  mjx_max_geom_pairs: 0
   mjx_max_contact_points: 32
   mjx_impl: jax
   mjx_object_inflation: 0.001

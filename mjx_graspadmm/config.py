@@ -105,9 +105,12 @@ class SceneConfig:
     friction: float = 0.6
     torsional_friction: float = 0.02
     # MJX collision budget (custom numerics max_geom_pairs / max_contact_points).
-    # Pairs are kept per (hand geom type, object piece) group, so with 2 a single-piece object
-    # could touch only 2 capsules: 8 lets every fingertip and the palm reach one piece.
-    mjx_max_geom_pairs: int = 8
+    # MJX culls each group (one hand geom type x one object piece) to max_geom_pairs pairs
+    # nearest by bounding-sphere distance: for a large piece that ranks by distance to its
+    # centre, so a fingertip pressing a face near an edge was culled while idle links were
+    # kept (cracker box at 0.14 m: 3 of 16 refined grasps penetrated 2.8-3.5 mm with no MJX
+    # contact for that pair at 8). 0 = no cull: every hand geom against every piece.
+    mjx_max_geom_pairs: int = 0
     mjx_max_contact_points: int = 32
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).
     mjx_impl: str = "jax"
@@ -315,7 +318,7 @@ RULES: dict[str, Any] = {
     "scene.eval_kp": "pos", "scene.eval_noslip_iterations": "int_nonneg",
     "scene.eval_impratio": "pos", "scene.eval_weld_solimp": "solimp", "scene.object_mass": "pos",
     "scene.friction": "nonneg", "scene.torsional_friction": "nonneg",
-    "scene.mjx_max_geom_pairs": "int_pos", "scene.mjx_max_contact_points": "int_pos",
+    "scene.mjx_max_geom_pairs": "int_nonneg", "scene.mjx_max_contact_points": "int_pos",
     "scene.mjx_impl": _choice(*_MJX_IMPLS), "scene.mjx_object_inflation": "nonneg",
     "init.surface_points": "int_pos", "init.rotations": "int_pos", "init.hypotheses": "int_pos",
     "init.align_steps": "int_nonneg", "init.align_lr": "pos", "init.attempts": "int_pos",

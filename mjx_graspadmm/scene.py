@@ -189,7 +189,8 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
     # sink ~2.5x deeper under the spring forces.
     _add_object_pieces(spec, body, pieces, max_hull_vertices, contype=0, conaffinity=1, condim=1,
                        solref=list(cfg.hand_solref), solimp=list(cfg.hand_solimp))
-    spec.add_numeric(name="max_geom_pairs", data=[float(cfg.mjx_max_geom_pairs)])
+    if cfg.mjx_max_geom_pairs > 0:  # 0: no numeric, so MJX culls nothing
+        spec.add_numeric(name="max_geom_pairs", data=[float(cfg.mjx_max_geom_pairs)])
     spec.add_numeric(name="max_contact_points", data=[float(cfg.mjx_max_contact_points)])
     return _finish(spec, hand)
 

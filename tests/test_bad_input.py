@@ -36,7 +36,7 @@ BAD_VALUE = {
     "scene.eval_kp": "0", "scene.eval_noslip_iterations": "-2", "scene.eval_impratio": "0",
     "scene.eval_weld_solimp": "[0.9, 0.95, -1, 0.5, 2]", "scene.object_mass": "0",
     "scene.friction": "-0.6", "scene.torsional_friction": "-0.02",
-    "scene.mjx_max_geom_pairs": "0", "scene.mjx_max_contact_points": "0",
+    "scene.mjx_max_geom_pairs": "-1", "scene.mjx_max_contact_points": "0",
     "scene.mjx_impl": "cuda", "scene.mjx_object_inflation": "-1e-3",
     "init.surface_points": "0", "init.rotations": "0", "init.hypotheses": "-8",
     "init.align_steps": "-1", "init.align_lr": "0", "init.attempts": "0",

@@ -45,7 +45,9 @@ def test_optimisation_scene_follows_protocol(opt_scene):
     assert np.allclose(m.actuator_gainprm[:, 0], 5.0) and m.nu == 16
     assert m.eq_type[0] == mujoco.mjtEq.mjEQ_WELD and m.eq_data[0, 10] == 10.0
     assert m.body_jntnum[opt_scene.object_body] == 0  # object fixed
-    assert list(m.numeric_data) == [8.0, 32.0]
+    # No max_geom_pairs numeric (default 0 = MJX culls no pair), 32 contact points.
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_NUMERIC, i) for i in range(m.nnumeric)]
+    assert names == ["max_contact_points"] and list(m.numeric_data) == [32.0]
 
 
 def test_evaluation_scene_follows_protocol(hand):
@@ -125,3 +127,32 @@ def test_batched_mjx_step_under_jit_no_nan(opt_scene):
     # Fingers moved toward their targets (joint 1 of each finger target 1.2 rad).
     assert float(jnp.mean(q[:, opt_scene.joint_qpos_adr[1]])) > float(np.mean(qpos[:, 8]))
     assert bool(jnp.all(dmin < 0.05))  # contacts are being found between hand and object
+
+
+def test_mjx_sees_every_penetrating_pair_cpu_mujoco_sees(hand):
+    """The hand sunk into a 30 cm cube (one piece): CPU MuJoCo reports all 20 capsules and the
+    palm penetrating. MJX with the default budget (no pair cull) reports the same 21 geoms; with
+    MJX's cull at 8 pairs per (geom type, piece) group it would see at most 8 of the capsules,
+    the failure that let refined fingertips sink 3 mm into a cracker box unseen."""
+    big = CUBE * 5
+    seen = {}
+    for pairs in (0, 8):
+        # (contact points unlimited here: 21 deep pairs emit more than the default 32)
+        sc = build_optimisation_scene(hand, [big], SceneConfig(mjx_max_geom_pairs=pairs,
+                                                               mjx_max_contact_points=128))
+        m = sc.model
+        q = sc.qpos_for(np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(hand.num_joints))
+        d = mujoco.MjData(m)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        cpu = {int(g) for c in d.contact[:d.ncon] for g in c.geom if c.dist < 0
+               and g in set(sc.hand_geoms.tolist())}
+        mx = mjx.put_model(m)
+        dx = jax.jit(mjx.forward)(mx, mjx.make_data(mx).replace(qpos=jnp.asarray(q)))
+        c = dx._impl.contact
+        hit = np.asarray(c.dist) < 0
+        seen[pairs] = {int(g) for g in np.asarray(c.geom)[hit].ravel()
+                       if g in set(sc.hand_geoms.tolist())}
+        seen[f"cpu{pairs}"] = cpu
+    assert len(seen["cpu0"]) == 21 and seen[0] == seen["cpu0"]
+    assert len(seen[8]) <= 9  # 8 capsules + the palm box: 12 penetrating capsules unseen

@@ -1,0 +1,77 @@
+"""What MJX's collision pair budget costs and buys (issue 14): refinement throughput and the
+GPU filter's outcome for each ``scene.mjx_max_geom_pairs`` value, on the same candidates.
+
+MJX culls each collision group (one hand geom type against one object piece) to its
+``max_geom_pairs`` pairs nearest by bounding-sphere distance. For a large piece that ranks by
+distance to the piece's centre, not to its surface, so a fingertip pressing a face near an edge
+can be culled while links that touch nothing are kept, and the refinement drives it into the
+object unseen. 0 = no cull (every hand geom against every piece).
+
+Inputs: ``bench/_common.mug_case`` (Allegro, fingertip templates, built-in mug at 0.1 m), tiled
+to B candidates; compile excluded; one timed refinement per value.
+
+Writes bench/results/collision_budget.json: ``<backend>.refined_candidates_per_s.<pairs>``,
+``<backend>.gpu_pass_fraction.<pairs>``, ``<backend>.median_penetration_mm.<pairs>`` and
+``<backend>.cost_ratio`` (seconds per candidate of the last value over the first).
+
+    python bench/collision_budget.py [--pairs 8 0] [--batch 4096]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bench._common import mug_case, tile, write_results  # noqa: E402
+from mjx_graspadmm import admm  # noqa: E402
+from mjx_graspadmm.config import load_config  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, nargs="+", default=[8, 0])
+    ap.add_argument("--batch", type=int, default=None, help="candidates (GPU 4096, CPU 16)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    backend = jax.default_backend()
+    B = args.batch or (4096 if backend == "gpu" else 16)
+    rate, passed, pen = {}, {}, {}
+    base = None
+    for pairs in args.pairs:
+        cfg = load_config(None, [f"scene.mjx_max_geom_pairs={pairs}", *args.set])
+        case = mug_case(cfg)
+        if base is None:  # the same candidates for every value
+            base = jax.block_until_ready(jax.jit(case.initialise)(jax.random.PRNGKey(0)))
+        cands = tile(base, B)
+        req = case.templates.required[np.asarray(cands.template)]
+        refiner = admm.Refiner(case.hand, cfg)
+        t0 = time.perf_counter()
+        refiner.refine(case.obj, cands, req)  # compile
+        t_compile = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = refiner.refine(case.obj, cands, req)
+        dt = time.perf_counter() - t0
+        key = str(pairs)
+        rate[key], passed[key] = B / dt, float(np.mean(res.gpu_pass))
+        pen[key] = float(np.median(res.penetration) * 1e3)
+        print(f"{backend} pairs={pairs} B={B}: {B / dt:.1f} candidates/s, compile {t_compile:.0f}"
+              f" s, gpu_pass {passed[key]:.3f}, median MJX penetration {pen[key]:.3f} mm",
+              flush=True)
+    first, last = str(args.pairs[0]), str(args.pairs[-1])
+    figures = {f"{backend}.refined_candidates_per_s": rate,
+               f"{backend}.gpu_pass_fraction": passed,
+               f"{backend}.median_penetration_mm": pen,
+               f"{backend}.cost_ratio": rate[first] / rate[last], f"{backend}.batch": B}
+    print(figures)
+    print("wrote", write_results("collision_budget", backend, figures, backend))
+
+
+if __name__ == "__main__":
+    main()
