@@ -20,8 +20,9 @@ def ref(tmp_path_factory):
 
 def _render(ref, out, backend, gl=None):
     env = dict(os.environ)
-    env.pop("MUJOCO_GL", None)  # the module picks egl (GPU) or osmesa (CPU)
-    env.pop("PYOPENGL_PLATFORM", None)
+    if env.get("MUJOCO_GL") != "disable":  # .ci/run's pass with OpenGL hidden keeps it
+        env.pop("MUJOCO_GL", None)  # the module picks egl (GPU) or osmesa (CPU)
+        env.pop("PYOPENGL_PLATFORM", None)
     if gl is not None:
         env["MUJOCO_GL"] = gl
     return subprocess.run([sys.executable, "-m", "mjx_graspadmm.render", str(ref), "--max", "2",
