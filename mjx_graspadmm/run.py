@@ -38,6 +38,9 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
     level = cfg.run.log_level.upper()
     logging.basicConfig(level=level if level in logging.getLevelNamesMapping() else "INFO",
                         format="%(asctime)s %(levelname)s %(message)s")
+    if level != "DEBUG":  # library chatter (JAX's TPU/GPU probing, orbax, absl) only at DEBUG
+        for name in ("jax", "jax._src", "absl", "orbax"):
+            logging.getLogger(name).setLevel(logging.WARNING)
     import jax
 
     if not jax.config.jax_compilation_cache_dir:  # JAX_COMPILATION_CACHE_DIR wins when set
