@@ -2,26 +2,31 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 from mjx_graspadmm import dataset as ds
 
 
-def test_atomic_write_keeps_the_old_file_when_killed_before_rename(tmp_path):
+def test_atomic_write_keeps_the_old_file_when_interrupted_before_rename(tmp_path):
     p = tmp_path / "a" / "f.npz"
     ds.save_npz_atomic(p, {"x": np.arange(3), "format": ds.FORMAT, "unit_key": "k"})
 
-    class Killed(Exception):
+    class Interrupted(Exception):
         pass
 
     def hook(_):
-        raise Killed  # stands in for SIGKILL between the temp write and os.replace
+        raise Interrupted  # an error between the temp write and os.replace (e.g. disk full)
 
-    with pytest.raises(Killed):
+    with pytest.raises(Interrupted):
         ds.save_npz_atomic(p, {"x": np.arange(5), "format": ds.FORMAT, "unit_key": "k"}, hook)
     np.testing.assert_array_equal(np.load(p)["x"], np.arange(3))  # old content, intact
-    assert len(list(p.parent.glob(".*.tmp-*"))) == 1
+    assert sorted(x.name for x in p.parent.iterdir()) == ["f.npz"]  # the temp file is removed
+    # A SIGKILL at that point leaves the temp file (tests/test_pipeline.py kills for real); the
+    # next run removes it.
+    (p.parent / f".f.npz.tmp-{os.getpid()}").write_bytes(b"partial")
     assert ds.remove_stale_temp_files(tmp_path) == 1
     assert sorted(x.name for x in p.parent.iterdir()) == ["f.npz"]
 
