@@ -120,6 +120,11 @@ RULES: dict[str, Any] = {
 }
 
 
+def _value(cfg: Config, key: str):
+    sec, name = key.split(".")
+    return getattr(getattr(cfg, sec), name)
+
+
 def check_keys(cfg: Config, source: str, keys: Sequence[str] | None = None) -> None:
     """Range checks that types alone cannot express: each of ``keys`` ("section.key", default
     all) against its rule in RULES. All problems are reported at once."""
@@ -128,32 +133,28 @@ def check_keys(cfg: Config, source: str, keys: Sequence[str] | None = None) -> N
         keys = [f"{sec.name}.{f.name}" for sec in dataclasses.fields(cfg)
                 for f in dataclasses.fields(getattr(cfg, sec.name))]
     for key in keys:
-        sec, name = key.split(".")
         rule = RULES[key]
         ok, what = _KINDS[rule] if isinstance(rule, str) else rule
-        v = getattr(getattr(cfg, sec), name)
+        v = _value(cfg, key)
         if not ok(v):
             problems.append(f"{key} must be {what}, got {v!r}")
     if problems:
         raise ConfigError(f"{source}: " + "; ".join(problems))
 
 
+# Keys that must not exceed another key: (key, its bound, why, or "").
+AT_MOST = (
+    ("quality.loop_warmup_iterations", "quality.loop_iterations", ""),
+    ("quality.filter_warmup_iterations", "quality.filter_iterations", ""),
+    ("init.attempts", "init.hypotheses", ": attempts are the best of the hypotheses"),
+    ("validate.pregrasp_waypoints", "validate.pregrasp_steps", ""),
+)
+
+
 def check_relations(cfg: Config, source: str) -> None:
     """Constraints between keys, checked once the file and every override are applied."""
-    problems = []
-    q, i, v = cfg.quality, cfg.init, cfg.validate
-    if q.loop_warmup_iterations > q.loop_iterations:
-        problems.append(f"quality.loop_warmup_iterations ({q.loop_warmup_iterations}) must be "
-                        f"<= quality.loop_iterations ({q.loop_iterations})")
-    if q.filter_warmup_iterations > q.filter_iterations:
-        problems.append(f"quality.filter_warmup_iterations ({q.filter_warmup_iterations}) must "
-                        f"be <= quality.filter_iterations ({q.filter_iterations})")
-    if i.attempts > i.hypotheses:
-        problems.append(f"init.attempts ({i.attempts}) must be <= init.hypotheses "
-                        f"({i.hypotheses}): attempts are the best of the hypotheses")
-    if v.pregrasp_waypoints > v.pregrasp_steps:
-        problems.append(f"validate.pregrasp_waypoints ({v.pregrasp_waypoints}) must be <= "
-                        f"validate.pregrasp_steps ({v.pregrasp_steps})")
+    problems = [f"{key} ({_value(cfg, key)}) must be <= {bound} ({_value(cfg, bound)}){why}"
+                for key, bound, why in AT_MOST if _value(cfg, key) > _value(cfg, bound)]
     if problems:
         raise ConfigError(f"{source}: " + "; ".join(problems))
 
