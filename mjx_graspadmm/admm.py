@@ -21,7 +21,8 @@ along / 100 across the normal, ``baseline_iterations`` iterations, early stop pe
 
 One compiled program per hand serves every object: the MJX model is built once from a template
 object, and each object only swaps the values of its convex pieces (fixed-shape, padded hull
-arrays), piece frames and bounding radii; see :func:`object_model`.
+arrays with coplanar faces merged, as MJX's colliders need), piece frames and bounding radii;
+see :mod:`mjx_graspadmm.mjx_pieces`.
 """
 
 from __future__ import annotations
@@ -36,12 +37,12 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from mjx_graspadmm import geometry, quality
 from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
 from mjx_graspadmm.assets.objects import inflate_hull
 from mjx_graspadmm.config import Config
+from mjx_graspadmm.mjx_pieces import object_model
 from mjx_graspadmm.scene import build_optimisation_scene
 
 log = logging.getLogger(__name__)
@@ -74,75 +75,6 @@ GPU_NOT_FINITE = 16         # non-finite pose or metric
 GPU_CAUSES = {GPU_MJX_PENETRATION: "mjx_penetration", GPU_SPHERE_PENETRATION: "sphere_penetration",
               GPU_GROUP_DISTANCE: "group_distance", GPU_METRIC: "metric",
               GPU_NOT_FINITE: "not_finite"}
-
-# ---------------------------------------------------------------------------------------------
-# fixed-shape object collision data
-
-
-def convex_piece(vertices: np.ndarray, max_vertices: int):
-    """A piece's hull as fixed-shape MJX ``ConvexMesh`` arrays, relative to its centre.
-
-    Returns (centre (3,), radius, ConvexMesh) with vert (V, 3), face (2V-4, 3, 3) triangles,
-    face_normal (2V-4, 3), edge (3V-6, 2), edge_face_normal (3V-6, 2, 3); padding repeats the
-    first entry, which leaves support functions and separating-axis tests unchanged.
-    """
-    from mujoco.mjx._src.types import ConvexMesh
-
-    pts = np.asarray(vertices, np.float64)
-    hull = ConvexHull(pts)
-    verts = pts[hull.vertices]
-    if len(verts) > max_vertices:
-        raise ValueError(f"piece has {len(verts)} hull vertices > budget {max_vertices}")
-    centre = 0.5 * (verts.min(0) + verts.max(0))
-    verts = verts - centre
-    remap = {int(v): i for i, v in enumerate(hull.vertices)}
-    tris = np.array([[remap[int(i)] for i in s] for s in hull.simplices])
-    normals = hull.equations[:, :3]
-    # orient every triangle counter-clockwise about its outward normal
-    for k, (a, b, c) in enumerate(tris):
-        if np.cross(verts[b] - verts[a], verts[c] - verts[a]) @ normals[k] < 0:
-            tris[k] = (a, c, b)
-    edges = {}
-    for k, tri in enumerate(tris):
-        for i in range(3):
-            e = tuple(sorted((int(tri[i]), int(tri[(i + 1) % 3]))))
-            edges.setdefault(e, []).append(k)
-    edge = np.array(list(edges))
-    edge_fn = np.array([[normals[f[0]], normals[f[-1]]] for f in edges.values()])
-    V, F, E = max_vertices, 2 * max_vertices - 4, 3 * max_vertices - 6
-
-    def pad(x, n):
-        return np.concatenate([x, np.repeat(x[:1], n - len(x), axis=0)])
-
-    mesh = ConvexMesh(vert=jnp.asarray(pad(verts, V), jnp.float32),
-                      face=jnp.asarray(pad(verts[tris], F), jnp.float32),
-                      face_normal=jnp.asarray(pad(normals, F), jnp.float32),
-                      edge=jnp.asarray(pad(edge, E), jnp.int32),
-                      edge_face_normal=jnp.asarray(pad(edge_fn, E), jnp.float32))
-    return centre, float(np.linalg.norm(verts, axis=1).max()), mesh
-
-
-def object_model(base: mjx.Model, object_geoms: np.ndarray, pieces, max_vertices: int):
-    """``base`` with its object pieces replaced by ``pieces`` (list of (V_i, 3) arrays, metres,
-    object frame). Shapes never change, so jitted functions of the model do not recompile."""
-    if len(pieces) != len(object_geoms):
-        raise ValueError(f"object has {len(pieces)} pieces, the scene expects "
-                         f"{len(object_geoms)}")
-    meshes = list(base._impl.mesh_convex)
-    pos, quat, rbound = base.geom_pos, base.geom_quat, base.geom_rbound
-    aabb = base.geom_aabb
-    for g, verts in zip(object_geoms, pieces):
-        centre, radius, mesh = convex_piece(verts, max_vertices)
-        meshes[int(base.geom_dataid[g])] = mesh
-        pos = pos.at[g].set(jnp.asarray(centre, pos.dtype))
-        quat = quat.at[g].set(jnp.array([1.0, 0, 0, 0], quat.dtype))
-        rbound = rbound.at[g].set(radius)
-        half = np.abs(np.asarray(mesh.vert)).max(0)
-        aabb = aabb.at[g].set(jnp.asarray(np.concatenate([np.zeros(3), half]), aabb.dtype))
-    impl = base._impl.replace(mesh_convex=tuple(meshes))
-    return base.replace(geom_pos=pos, geom_quat=quat, geom_rbound=rbound, geom_aabb=aabb,
-                        _impl=impl)
-
 
 # ---------------------------------------------------------------------------------------------
 # state and results

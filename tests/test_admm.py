@@ -217,3 +217,26 @@ def test_gpu_contact_check_is_a_superset_of_the_cpu_one_on_fat_pieces(setup):
     gpu_far = (out.gpu_cause & admm.GPU_GROUP_DISTANCE) > 0
     assert not np.any(cpu_touch & gpu_far), np.nonzero(cpu_touch & gpu_far)
     assert cpu_touch.sum() >= len(cpu_touch) // 4, cpu_touch.sum()
+
+
+def test_gpu_survivors_on_the_box_do_not_penetrate_the_cpu_pieces(setup):
+    """MJX's colliders clip against the best face only, so the pieces' coplanar triangles are
+    merged into polygons (``mjx_pieces``). Built-in box at 0.1 m, 32 candidates, 12
+    iterations, measured: 20 candidates pass the GPU filter and none of them penetrates the
+    CPU validation's pieces (max signed distance -0.7 mm); with triangle faces 12 passed, 3 of
+    them 2-2.7 mm deep, and 18 of the 32 ended more than 1 mm deep."""
+    from mjx_graspadmm.validate import Validator
+
+    hand, _, _, _, refiner = setup
+    obj, c, req = _candidates(setup, "builtin_box")
+    out = refiner.refine(obj, c, req)
+    val = Validator(hand, obj.pieces, obj.center_of_mass, CFG)
+    depth = []
+    for i in range(len(out.root_pos)):
+        pr = val.probe(out.root_pos[i], out.root_quat[i] / np.linalg.norm(out.root_quat[i]),
+                       out.joints[i])
+        depth.append(max(0.0, -pr.ho_min) if np.isfinite(pr.ho_min) else 0.0)
+    depth = np.array(depth)
+    assert out.gpu_pass.sum() >= 16, out.gpu_pass.sum()
+    assert depth[out.gpu_pass].max() <= CFG.validate.penetration_tolerance, depth[out.gpu_pass]
+    assert np.sum(depth > 1e-3) <= 2, np.sort(depth)[-5:]
