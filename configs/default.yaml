@@ -39,6 +39,7 @@ scene:
   mjx_max_contact_points: 32
   mjx_impl: jax
   mjx_object_inflation: 0.001
+  mjx_capsule_spheres: 0.005
 
 init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
   max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0,

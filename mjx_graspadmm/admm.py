@@ -495,11 +495,12 @@ class Refiner:
         m = self.scene.model
         self.base = mjx.put_model(m, impl=cfg.scene.mjx_impl)
         group_names = tuple(hand.groups)
+        stand_in = set(int(g) for g in self.scene.mjx_spheres)   # MJX-only sphere chains
         link_geom, link_kind = [], []
         for b in hand.body_names:
             bid = m.body(b).id
             geoms = [g for g in np.nonzero(m.geom_bodyid == bid)[0] if is_collision_geom(m, g)
-                     and int(m.geom_type[g]) in _KIND_CODES]
+                     and int(m.geom_type[g]) in _KIND_CODES and g not in stand_in]
             g = geoms[0] if geoms else int(self.scene.hand_geoms[0])
             link_geom.append(int(g))
             link_kind.append(_KIND_CODES.get(int(m.geom_type[g]), 1))

@@ -116,6 +116,15 @@ class SceneConfig:
     # MJX has no mesh margins: the object's collision hulls are inflated by this much (m) so
     # the soft contacts settle just outside the real pieces (see admm.inflate_hull).
     mjx_object_inflation: float = 1e-3
+    # MJX's capsule-mesh collider tests only the face of best support and the edges in front
+    # of it, so a capsule over a vertex, or over a sliver face's neighbour, gets no contact:
+    # on real objects (YCB apple and cracker box at 0.08 m) refined fingertips sank 0.2-0.9 mm
+    # into the CPU pieces with no MJX contact, where its sphere-mesh collider found the exact
+    # depth. With a spacing > 0 (m), each hand capsule collides in the MJX scene as a chain of
+    # spheres of its radius this far apart at most (the capsule stands out of the chain by
+    # r - sqrt(r^2 - (spacing/2)^2): 0.26 mm for the Allegro's 12 mm links at 5 mm, inside
+    # mjx_object_inflation); 0 = collide with the capsules themselves.
+    mjx_capsule_spheres: float = 0.005
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,9 @@ class Scene:
       object_geoms: (P,) geoms of the object pieces.
       hand_body_ids: body name -> id for the hand's bodies.
       object_qpos_adr: qpos address of the object's free joint (evaluation scene), else -1.
+      mjx_spheres: (S,) the sphere chains standing in for the hand's capsules in MJX's
+        collision (optimisation scene, ``SceneConfig.mjx_capsule_spheres``); these are not
+        hand geometry of their own, so the later stages skip them.
     """
 
     model: mujoco.MjModel
@@ -58,6 +61,7 @@ class Scene:
     object_geoms: np.ndarray
     hand_body_ids: dict
     object_qpos_adr: int = -1
+    mjx_spheres: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
 
     def qpos_for(self, root_pos: np.ndarray, root_quat: np.ndarray,
                  joints: np.ndarray) -> np.ndarray:
@@ -140,6 +144,43 @@ def _add_object_pieces(spec: mujoco.MjSpec, body: mujoco.MjsBody, pieces: Sequen
                       meshname=f"object_piece_{i}", **geom_kwargs)
 
 
+SPHERE_SUFFIX = "__mjx_sphere"
+# contype of a hand capsule replaced by its sphere chain: collides with nothing (the object
+# pieces have contype 0 / conaffinity 1) but stays a collision geom for the later stages.
+_NO_PAIR_CONTYPE = 2
+
+
+def _capsules_as_spheres(spec: mujoco.MjSpec, spacing: float) -> None:
+    """Each hand capsule collides as a chain of spheres of its radius, at most ``spacing``
+    apart along its axis, in the same body; the capsule itself stops colliding (see
+    ``SceneConfig.mjx_capsule_spheres`` for why)."""
+    compiled = spec.compile()
+    for g in range(compiled.ngeom):
+        if compiled.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
+            continue
+        gname = compiled.geom(g).name
+        if not gname:
+            raise ValueError(f"hand capsule geom {g} has no name: name it so its sphere chain "
+                             "can be traced back to it")
+        radius, half = compiled.geom_size[g][:2]
+        n = max(2, int(np.ceil(2 * half / spacing)) + 1)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, compiled.geom_quat[g])
+        axis = rot.reshape(3, 3)[:, 2]
+        geom = spec.geom(gname)
+        body = spec.body(compiled.body(compiled.geom_bodyid[g]).name)
+        for k, z in enumerate(np.linspace(-half, half, n)):
+            sphere = body.add_geom(name=f"{gname}{SPHERE_SUFFIX}{k}",
+                                   type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0],
+                                   pos=compiled.geom_pos[g] + z * axis)
+            sphere.contype, sphere.conaffinity, sphere.condim = 1, 0, 1
+            sphere.solref, sphere.solimp = list(geom.solref), list(geom.solimp)
+            sphere.margin = sphere.gap = 0.0
+            sphere.group = geom.group
+            sphere.mass = 0.0
+        geom.contype = _NO_PAIR_CONTYPE
+
+
 def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
     model = spec.compile()
     root_j = model.joint(ROOT_JOINT)
@@ -149,7 +190,9 @@ def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
     obj = model.body(OBJECT_BODY).id
     hand_ids = {b: model.body(b).id for b in hand.body_names}
     hand_set = set(hand_ids.values())
-    hand_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in hand_set])
+    stand_in = {g for g in range(model.ngeom) if SPHERE_SUFFIX in (model.geom(g).name or "")}
+    hand_geoms = np.array([g for g in range(model.ngeom)
+                           if model.geom_bodyid[g] in hand_set and g not in stand_in])
     obj_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == obj])
     obj_qadr = -1
     if model.body_jntnum[obj] > 0:
@@ -158,7 +201,7 @@ def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
                  joint_qpos_adr=jq, joint_dof_adr=jd, actuator_ids=acts,
                  mocap_id=int(model.body_mocapid[model.body(MOCAP_BODY).id]), object_body=obj,
                  hand_geoms=hand_geoms, object_geoms=obj_geoms, hand_body_ids=hand_ids,
-                 object_qpos_adr=obj_qadr)
+                 object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int))
 
 
 def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg: SceneConfig,
@@ -182,6 +225,8 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
         if joint.type != mujoco.mjtJoint.mjJNT_FREE:
             joint.solref_limit = list(cfg.hand_solref)
             joint.solimp_limit = list(cfg.hand_solimp)
+    if cfg.mjx_capsule_spheres > 0:
+        _capsules_as_spheres(spec, cfg.mjx_capsule_spheres)
     _add_weld(spec, hand, cfg.opt_weld_torquescale, solimp=cfg.opt_weld_solimp)
     body = spec.worldbody.add_body(name=OBJECT_BODY)
     # The object pieces carry the hand's solref/solimp too: MuJoCo averages the two geoms'

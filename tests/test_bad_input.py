@@ -38,6 +38,7 @@ BAD_VALUE = {
     "scene.friction": "-0.6", "scene.torsional_friction": "-0.02",
     "scene.mjx_max_geom_pairs": "-1", "scene.mjx_max_contact_points": "0",
     "scene.mjx_impl": "cuda", "scene.mjx_object_inflation": "-1e-3",
+    "scene.mjx_capsule_spheres": "-0.005",
     "init.surface_points": "0", "init.rotations": "0", "init.hypotheses": "-8",
     "init.align_steps": "-1", "init.align_lr": "0", "init.attempts": "0",
     "init.max_alignment_distance": "-0.005", "init.max_normal_misalignment": "-1",
