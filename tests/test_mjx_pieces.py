@@ -147,3 +147,51 @@ def test_mjx_capsule_depth_matches_cpu_mujoco_on_mug_pieces():
             missed += cpu_d > 5e-4 and gpu_d <= 0
     assert missed == 0, missed
     assert agree >= 0.95 * total, (agree, total)
+
+
+@jax.jit
+def _chain_depth(info, pos, mat):
+    """Deepest penetration of the capsule's 5 mm sphere chain (``scene.mjx_capsule_spheres``)."""
+    n = int(np.ceil(2 * CAP_HALF / 0.005)) + 1
+    centres = pos + jnp.linspace(-CAP_HALF, CAP_HALF, n)[:, None] * mat[:, 2]
+
+    def one(c):
+        geom = GeomInfo(pos=c, mat=jnp.eye(3), size=jnp.array([CAP_R, 0.0, 0.0]))
+        return -collision_convex._sphere_convex(geom, info)[0]
+    return jnp.max(jax.vmap(one)(centres))
+
+
+def test_sphere_chain_sees_capsules_over_piece_vertices():
+    """Capsules 2 mm deep over random vertices of the built-in mug's pieces (the vertex
+    regions MJX's capsule-mesh collider does not test), random axes tangent to the vertex
+    normal: the MJX sphere chain finds every contact CPU MuJoCo's capsule-mesh collision finds
+    deeper than 0.5 mm and never reports it shallower by more than 0.3 mm (the chain's
+    0.26 mm bulge). Measured on 78 poses: 78 found, 0 shallower; the chain is up to 0.7 mm
+    *deeper* than CPU MuJoCo at 23 of them (MuJoCo's MPR depth near a vertex is not exact),
+    which errs on the side of no penetration. MJX's own capsule collider missed 0 of these
+    poses: its misses need the capsule over a sliver face's neighbour (YCB cracker box) or
+    beside a large triangle (YCB apple), see ``SceneConfig.mjx_capsule_spheres``."""
+    mug = builtin_object("mug").scaled(0.1)
+    rng = np.random.default_rng(2)
+    found = close = total = capsule_missed = 0
+    for pts in sorted(mug.pieces, key=len)[-3:]:
+        centre, _, mesh = convex_piece(pts, 64)
+        info = _info(centre, mesh)
+        hull = trimesh.Trimesh(np.asarray(pts)).convex_hull
+        cpu = _cpu_capsule_depth(np.asarray(pts))
+        for v in rng.choice(len(hull.vertices), min(30, len(hull.vertices)), replace=False):
+            n = hull.vertex_normals[v]
+            axis = np.cross(n, rng.normal(size=3))
+            pos = hull.vertices[v] + n * (CAP_R - 0.002)
+            mat = _capsule_frame(axis)
+            cpu_d = cpu(pos, mat)
+            if cpu_d <= 5e-4:
+                continue
+            args = (info, jnp.asarray(pos, jnp.float32), jnp.asarray(mat, jnp.float32))
+            chain_d = float(_chain_depth(*args))
+            total += 1
+            found += chain_d > 0
+            close += chain_d > cpu_d - 3e-4
+            capsule_missed += float(_capsule_depth(*args)) <= 0
+    assert total >= 60 and found == total, (found, total, capsule_missed)
+    assert close == total, (close, total)

@@ -36,10 +36,16 @@ def test_optimisation_scene_follows_protocol(opt_scene):
     assert np.all(m.geom_condim == 1)
     hg, og = opt_scene.hand_geoms, opt_scene.object_geoms
     assert len(og) == 2 and len(hg) == 21
-    # Only hand-object pairs can collide.
-    assert np.all(m.geom_contype[hg] == 1) and np.all(m.geom_conaffinity[hg] == 0)
+    # Only hand-object pairs can collide; the capsules through their sphere chains.
+    chain = opt_scene.mjx_spheres
+    capsule = m.geom_type[hg] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    assert capsule.sum() == 20 and len(chain) >= 2 * 20
+    assert np.all(m.geom_contype[hg[~capsule]] == 1) and np.all(m.geom_contype[chain] == 1)
+    assert np.all(m.geom_contype[hg[capsule]] == 2)   # 2 & the pieces' conaffinity 1 = 0
+    assert np.all(m.geom_conaffinity[hg] == 0) and np.all(m.geom_conaffinity[chain] == 0)
     assert np.all(m.geom_contype[og] == 0) and np.all(m.geom_conaffinity[og] == 1)
-    assert np.allclose(m.geom_solref[hg], [0.005, 1.0])
+    assert np.allclose(m.geom_solref[hg], [0.005, 1.0]) and np.allclose(m.geom_solref[chain],
+                                                                         [0.005, 1.0])
     assert np.allclose(m.geom_solimp[hg], [0.9, 0.99, 0.001, 0.5, 2.0])
     assert np.allclose(m.jnt_margin[1:], 0.1)  # every hand joint; the free root has none
     assert np.allclose(m.actuator_gainprm[:, 0], 5.0) and m.nu == 16
@@ -138,8 +144,10 @@ def test_mjx_sees_every_penetrating_pair_cpu_mujoco_sees(hand):
     seen = {}
     for pairs in (0, 8):
         # (contact points unlimited here: 21 deep pairs emit more than the default 32)
+        # (the capsules themselves collide here, not their sphere chains)
         sc = build_optimisation_scene(hand, [big], SceneConfig(mjx_max_geom_pairs=pairs,
-                                                               mjx_max_contact_points=128))
+                                                               mjx_max_contact_points=128,
+                                                               mjx_capsule_spheres=0.0))
         m = sc.model
         q = sc.qpos_for(np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(hand.num_joints))
         d = mujoco.MjData(m)
@@ -156,3 +164,27 @@ def test_mjx_sees_every_penetrating_pair_cpu_mujoco_sees(hand):
         seen[f"cpu{pairs}"] = cpu
     assert len(seen["cpu0"]) == 21 and seen[0] == seen["cpu0"]
     assert len(seen[8]) <= 9  # 8 capsules + the palm box: 12 penetrating capsules unseen
+
+
+def test_sphere_chains_cover_their_capsules(opt_scene):
+    """Each hand capsule's chain (``scene.mjx_capsule_spheres`` = 5 mm): spheres of the
+    capsule's radius in its body, centres on its axis from end to end at most 5 mm apart, so
+    the capsule stands out of the chain by at most r - sqrt(r^2 - 2.5^2 mm^2) (0.26 mm for
+    the Allegro's 12 mm links) and the chain never stands out of the capsule."""
+    m = opt_scene.model
+    names = [m.geom(g).name for g in opt_scene.mjx_spheres]
+    for g in opt_scene.hand_geoms:
+        if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
+            continue
+        mine = [s for s, n in zip(opt_scene.mjx_spheres, names)
+                if n.startswith(m.geom(g).name + "__mjx_sphere")]
+        r, half = m.geom_size[g][:2]
+        assert np.allclose(m.geom_size[mine, 0], r) and np.all(m.geom_bodyid[mine] == m.geom_bodyid[g])
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.geom_quat[g])
+        local = (m.geom_pos[mine] - m.geom_pos[g]) @ rot.reshape(3, 3)   # capsule frame
+        assert np.abs(local[:, :2]).max() < 1e-9
+        z = np.sort(local[:, 2])
+        assert abs(z[0] + half) < 1e-9 and abs(z[-1] - half) < 1e-9
+        assert np.diff(z).max() <= 0.005 + 1e-9
+        assert r - np.sqrt(r * r - (np.diff(z).max() / 2) ** 2) <= 0.265e-3
