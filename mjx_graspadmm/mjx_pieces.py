@@ -24,9 +24,9 @@ from scipy.spatial import ConvexHull
 
 # MJX's ``mesh._MAX_HULL_FACE_VERTICES``: the most vertices of one polygon face.
 MAX_FACE_VERTICES = 20
-# Triangles whose unit normals agree within this (1 - cos) and whose planes lie within
-# COPLANAR_OFFSET (m) of each other form one facet.
-COPLANAR_COS = 1e-6
+# Triangles whose unit normals agree within COPLANAR_COS (1 - cos; 1.4e-5 rad, 1.4 um over
+# 10 cm) and whose planes lie within COPLANAR_OFFSET (m) of each other form one facet.
+COPLANAR_COS = 1e-10
 COPLANAR_OFFSET = 1e-7
 
 

@@ -195,3 +195,4 @@ def test_sphere_chain_sees_capsules_over_piece_vertices():
             capsule_missed += float(_capsule_depth(*args)) <= 0
     assert total >= 60 and found == total, (found, total, capsule_missed)
     assert close == total, (close, total)
+
