@@ -1,5 +1,8 @@
-"""What MJX's collision pair budget costs and buys (issue 14): refinement throughput and the
-GPU filter's outcome for each ``scene.mjx_max_geom_pairs`` value, on the same candidates.
+"""What MJX's collision budget costs and buys (issue 14): refinement throughput and the GPU
+filter's outcome for each ``scene.mjx_max_geom_pairs`` value and each
+``scene.mjx_capsule_spheres`` spacing (0 = the hand's capsules collide themselves; > 0 = each
+capsule as a chain of spheres, 123 spheres for the Allegro's 20 capsules), on the same
+candidates.
 
 MJX culls each collision group (one hand geom type against one object piece) to its
 ``max_geom_pairs`` pairs nearest by bounding-sphere distance. For a large piece that ranks by
@@ -12,9 +15,11 @@ to B candidates; compile excluded; one timed refinement per value.
 
 Writes bench/results/collision_budget.json: ``<backend>.refined_candidates_per_s.<pairs>``,
 ``<backend>.gpu_pass_fraction.<pairs>``, ``<backend>.median_penetration_mm.<pairs>`` and
-``<backend>.cost_ratio`` (seconds per candidate of the last value over the first).
+``<backend>.cost_ratio`` (seconds per candidate of the last value over the first); the key is
+the pair budget, or ``<pairs>/spheres=<spacing>`` when several spacings are given; with
+``--spheres`` the figures go under ``<backend>.spheres.*``.
 
-    python bench/collision_budget.py [--pairs 8 0] [--batch 4096]
+    python bench/collision_budget.py [--pairs 8 0] [--spheres 0 0.005] [--batch 4096]
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ from mjx_graspadmm.config import load_config  # noqa: E402
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, nargs="+", default=[8, 0])
+    ap.add_argument("--spheres", type=float, nargs="+", default=None,
+                    help="scene.mjx_capsule_spheres values (default: the config's)")
     ap.add_argument("--batch", type=int, default=None, help="candidates (GPU 4096, CPU 16)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
@@ -44,8 +51,11 @@ def main(argv=None):
     B = args.batch or (4096 if backend == "gpu" else 16)
     rate, passed, pen = {}, {}, {}
     base = None
-    for pairs in args.pairs:
-        cfg = load_config(None, [f"scene.mjx_max_geom_pairs={pairs}", *args.set])
+    spheres = args.spheres or [None]
+    variants = [(p, sp) for p in args.pairs for sp in spheres]
+    for pairs, spacing in variants:
+        extra = [] if spacing is None else [f"scene.mjx_capsule_spheres={spacing}"]
+        cfg = load_config(None, [f"scene.mjx_max_geom_pairs={pairs}", *extra, *args.set])
         case = mug_case(cfg)
         if base is None:  # the same candidates for every value
             base = jax.block_until_ready(jax.jit(case.initialise)(jax.random.PRNGKey(0)))
@@ -58,19 +68,21 @@ def main(argv=None):
         t0 = time.perf_counter()
         res = refiner.refine(case.obj, cands, req)
         dt = time.perf_counter() - t0
-        key = str(pairs)
+        key = str(pairs) if len(spheres) == 1 else f"{pairs}/spheres={spacing}"
         rate[key], passed[key] = B / dt, float(np.mean(res.gpu_pass))
         pen[key] = float(np.median(res.penetration) * 1e3)
-        print(f"{backend} pairs={pairs} B={B}: {B / dt:.1f} candidates/s, compile {t_compile:.0f}"
+        print(f"{backend} {key} B={B}: {B / dt:.1f} candidates/s, compile {t_compile:.0f}"
               f" s, gpu_pass {passed[key]:.3f}, median MJX penetration {pen[key]:.3f} mm",
               flush=True)
-    first, last = str(args.pairs[0]), str(args.pairs[-1])
-    figures = {f"{backend}.refined_candidates_per_s": rate,
-               f"{backend}.gpu_pass_fraction": passed,
-               f"{backend}.median_penetration_mm": pen,
-               f"{backend}.cost_ratio": rate[first] / rate[last], f"{backend}.batch": B}
+    first, last = list(rate)[0], list(rate)[-1]
+    # sphere-chain comparisons sit beside the pair-budget ones: <backend>.spheres.*
+    prefix = f"{backend}.spheres" if args.spheres else backend
+    figures = {f"{prefix}.refined_candidates_per_s": rate,
+               f"{prefix}.gpu_pass_fraction": passed,
+               f"{prefix}.median_penetration_mm": pen,
+               f"{prefix}.cost_ratio": rate[first] / rate[last], f"{prefix}.batch": B}
     print(figures)
-    print("wrote", write_results("collision_budget", backend, figures, backend))
+    print("wrote", write_results("collision_budget", prefix, figures, backend))
 
 
 if __name__ == "__main__":
