@@ -6,7 +6,9 @@ convex pieces, in the object frame (= world frame; the object sits at the origin
 
 - Optimisation scene: gravity off, pyramidal cones, condim 1, object static; only hand-object
   pairs collide (hand geoms contype=1/conaffinity=0, object pieces contype=0/conaffinity=1),
-  so MJX spends nothing on hand self-collision (checked exactly on the CPU instead). The object
+  so MJX spends nothing on hand self-collision (checked exactly on the CPU instead). Each hand
+  capsule collides through a chain of spheres (``SceneConfig.mjx_capsule_spheres``), MJX's
+  sphere-mesh collider being exact where its capsule-mesh one misses contacts. The object
   pieces are capped at a small hull budget for MJX.
 - Evaluation scene: elliptic cones, noslip, condim 4 with configured friction, the object on a
   free joint with mass ``SceneConfig.object_mass``; hand-hand and hand-object pairs collide.
