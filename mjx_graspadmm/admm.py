@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 
 from mjx_graspadmm import geometry, quality
-from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
+from mjx_graspadmm.assets.hands import HandAsset, geom_spheres, is_collision_geom
 from mjx_graspadmm.assets.objects import inflate_hull
 from mjx_graspadmm.config import Config
 from mjx_graspadmm.mjx_pieces import object_model
@@ -380,13 +380,11 @@ def _covering_spheres(m: mujoco.MjModel, hand_geoms, body_group: dict,
     penetration filter), with each sphere's finger group (``body_group``: body id -> group
     index) and its geom's slack (:func:`_sphere_slack`), as hashable tuples for
     :class:`_Static`."""
-    from mjx_graspadmm.init import _geom_spheres
-
     geom, centre, radius, group, slack = [], [], [], [], []
     for g in hand_geoms:
         if not is_collision_geom(m, int(g)):
             continue
-        c, r = _geom_spheres(m, int(g), spacing)
+        c, r = geom_spheres(m, int(g), spacing)
         geom += [int(g)] * len(r)
         centre += [tuple(float(x) for x in row) for row in c]
         radius += [float(x) for x in r]

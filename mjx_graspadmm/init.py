@@ -34,7 +34,7 @@ import numpy as np
 import trimesh
 
 from mjx_graspadmm import geometry, quality
-from mjx_graspadmm.assets.hands import HandAsset, is_collision_geom
+from mjx_graspadmm.assets.hands import HandAsset, geom_spheres, is_collision_geom
 from mjx_graspadmm.assets.templates import TemplateSet
 from mjx_graspadmm.config import InitConfig, QualityConfig
 
@@ -95,33 +95,13 @@ class Candidates:
     metric: jax.Array
 
 
-def _geom_spheres(model: mujoco.MjModel, g: int, spacing: float):
-    """Spheres (geom frame centres, radii) covering one primitive geom."""
-    t, s = int(model.geom_type[g]), model.geom_size[g]
-    G = mujoco.mjtGeom
-    if t == int(G.mjGEOM_SPHERE):
-        return np.zeros((1, 3)), np.array([s[0]])
-    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
-        n = max(2, int(np.ceil(2 * s[1] / spacing)) + 1)
-        z = np.linspace(-s[1], s[1], n)
-        return np.stack([np.zeros(n), np.zeros(n), z], 1), np.full(n, s[0])
-    if t == int(G.mjGEOM_BOX):
-        r = s[:3].min()
-        axes = [np.linspace(-(h - r), h - r, max(1, int(np.ceil(2 * (h - r) / spacing)) + 1))
-                for h in s[:3]]
-        c = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-        return c, np.full(len(c), r)
-    # meshes and others: one sphere on the bounding radius would be far too coarse; skip.
-    return np.zeros((0, 3)), np.zeros(0)
-
-
 def template_frames(hand: HandAsset, templates: TemplateSet,
                     sphere_spacing: float = 0.008) -> TemplateFrames:
     """Contact points and covering spheres in the hand-root frame at each template pose."""
     model = hand.model()
     data = mujoco.MjData(model)
     root = model.body(hand.root_body).id
-    per_geom = [(g, *_geom_spheres(model, g, sphere_spacing)) for g in range(model.ngeom)
+    per_geom = [(g, *geom_spheres(model, g, sphere_spacing)) for g in range(model.ngeom)
                 if is_collision_geom(model, g)]
     radius = np.concatenate([r for _, _, r in per_geom])
     T, m = templates.mask.shape

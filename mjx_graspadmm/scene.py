@@ -22,7 +22,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from mjx_graspadmm.assets.hands import HandAsset
+from mjx_graspadmm.assets.hands import HandAsset, geom_spheres
 from mjx_graspadmm.config import SceneConfig
 
 MOCAP_BODY = "hand_mocap"
@@ -164,17 +164,15 @@ def _capsules_as_spheres(spec: mujoco.MjSpec, spacing: float) -> None:
         if not gname:
             raise ValueError(f"hand capsule geom {g} has no name: name it so its sphere chain "
                              "can be traced back to it")
-        radius, half = compiled.geom_size[g][:2]
-        n = max(2, int(np.ceil(2 * half / spacing)) + 1)
+        centres, radii = geom_spheres(compiled, g, spacing)    # capsule frame
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, compiled.geom_quat[g])
-        axis = rot.reshape(3, 3)[:, 2]
         geom = spec.geom(gname)
         body = spec.body(compiled.body(compiled.geom_bodyid[g]).name)
-        for k, z in enumerate(np.linspace(-half, half, n)):
+        for k, (centre, radius) in enumerate(zip(centres, radii)):
             sphere = body.add_geom(name=f"{gname}{SPHERE_SUFFIX}{k}",
                                    type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0],
-                                   pos=compiled.geom_pos[g] + z * axis)
+                                   pos=compiled.geom_pos[g] + rot.reshape(3, 3) @ centre)
             sphere.contype, sphere.conaffinity, sphere.condim = 1, 0, 1
             sphere.solref, sphere.solimp = list(geom.solref), list(geom.solimp)
             sphere.margin = sphere.gap = 0.0

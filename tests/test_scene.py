@@ -11,7 +11,7 @@ from mujoco import mjx
 
 from mjx_graspadmm.assets.hands import load_hand
 from mjx_graspadmm.config import SceneConfig
-from mjx_graspadmm.scene import build_evaluation_scene, build_optimisation_scene
+from mjx_graspadmm.scene import SPHERE_SUFFIX, build_evaluation_scene, build_optimisation_scene
 
 CUBE = np.array([[x, y, z] for x in (-.03, .03) for y in (-.03, .03) for z in (-.03, .03)])
 # Two pieces: a 6 cm cube with a 2 cm-wide post on top (a non-convex union).
@@ -177,7 +177,7 @@ def test_sphere_chains_cover_their_capsules(opt_scene):
         if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
             continue
         mine = [s for s, n in zip(opt_scene.mjx_spheres, names)
-                if n.startswith(m.geom(g).name + "__mjx_sphere")]
+                if n.startswith(m.geom(g).name + SPHERE_SUFFIX)]
         r, half = m.geom_size[g][:2]
         assert np.allclose(m.geom_size[mine, 0], r) and np.all(m.geom_bodyid[mine] == m.geom_bodyid[g])
         rot = np.zeros(9)

@@ -219,6 +219,30 @@ def is_collision_geom(model: mujoco.MjModel, g: int) -> bool:
     return bool(model.geom_contype[g] or model.geom_conaffinity[g])
 
 
+def geom_spheres(model: mujoco.MjModel, g: int, spacing: float):
+    """Spheres (geom frame centres (n, 3), radii (n,)) covering one primitive geom: a sphere
+    itself; a capsule or cylinder by spheres of its radius on its axis, end to end, at most
+    ``spacing`` apart; a box by spheres of its smallest half-size on a grid; none for meshes.
+    Shared by the initialisation's penetration filter, the GPU filter and the MJX scene's
+    capsule chains."""
+    t, s = int(model.geom_type[g]), model.geom_size[g]
+    G = mujoco.mjtGeom
+    if t == int(G.mjGEOM_SPHERE):
+        return np.zeros((1, 3)), np.array([s[0]])
+    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
+        n = max(2, int(np.ceil(2 * s[1] / spacing)) + 1)
+        z = np.linspace(-s[1], s[1], n)
+        return np.stack([np.zeros(n), np.zeros(n), z], 1), np.full(n, s[0])
+    if t == int(G.mjGEOM_BOX):
+        r = s[:3].min()
+        axes = [np.linspace(-(h - r), h - r, max(1, int(np.ceil(2 * (h - r) / spacing)) + 1))
+                for h in s[:3]]
+        c = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        return c, np.full(len(c), r)
+    # meshes and others: one sphere on the bounding radius would be far too coarse; skip.
+    return np.zeros((0, 3)), np.zeros(0)
+
+
 def _distance_to_body_geoms(model: mujoco.MjModel, body: int, p_body: np.ndarray) -> float | None:
     """Smallest |signed distance| from a body-frame point to the body's collision geoms."""
     best = None
