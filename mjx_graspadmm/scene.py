@@ -156,14 +156,14 @@ def _capsules_as_spheres(spec: mujoco.MjSpec, spacing: float) -> None:
     """Each hand capsule collides as a chain of spheres of its radius, at most ``spacing``
     apart along its axis, in the same body; the capsule itself stops colliding (see
     ``SceneConfig.mjx_capsule_spheres`` for why)."""
+    for i, geom in enumerate(spec.geoms):   # unnamed geoms (Menagerie hands have them) get
+        if not geom.name:                    # a name, so each chain finds its capsule
+            geom.name = f"hand_geom_{i}"
     compiled = spec.compile()
     for g in range(compiled.ngeom):
         if compiled.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
             continue
         gname = compiled.geom(g).name
-        if not gname:
-            raise ValueError(f"hand capsule geom {g} has no name: name it so its sphere chain "
-                             "can be traced back to it")
         centres, radii = geom_spheres(compiled, g, spacing)    # capsule frame
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, compiled.geom_quat[g])
