@@ -87,8 +87,9 @@ def test_user_hand_menagerie_allegro_loads_and_builds_scenes(tmp_path, shared_da
     assert hand.num_joints == 16 and len(hand.candidate_names) == 26
     box = np.array([[x, y, z] for x in (-.03, .03) for y in (-.03, .03) for z in (-.03, .03)])
     opt = build_optimisation_scene(hand, [box], SceneConfig())
-    # Visual meshes are stripped: only the Menagerie's collision boxes/capsules remain.
-    assert opt.model.ngeom == len(opt.hand_geoms) + 1
+    # Visual meshes are stripped: only the Menagerie's collision boxes/capsules remain, plus
+    # the MJX sphere chains standing in for its capsules and the object piece.
+    assert opt.model.ngeom == len(opt.hand_geoms) + len(opt.mjx_spheres) + 1
     assert opt.model.nmesh == 1  # the object piece
     ev = build_evaluation_scene(hand, [box], np.zeros(3), SceneConfig())
     assert ev.model.nu == 16
