@@ -25,7 +25,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
-from bench._common import median_time, mug_case, tile, write_results  # noqa: E402
+from bench.common import median_time, mug_case, tile, write_results  # noqa: E402
 from mjx_graspadmm import admm, geometry, quality  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 

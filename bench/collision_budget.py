@@ -10,7 +10,7 @@ distance to the piece's centre, not to its surface, so a fingertip pressing a fa
 can be culled while links that touch nothing are kept, and the refinement drives it into the
 object unseen. 0 = no cull (every hand geom against every piece).
 
-Inputs: ``bench/_common.mug_case`` (Allegro, fingertip templates, built-in mug at 0.1 m), tiled
+Inputs: ``bench/common.mug_case`` (Allegro, fingertip templates, built-in mug at 0.1 m), tiled
 to B candidates; compile excluded; one timed refinement per value.
 
 Writes bench/results/collision_budget.json: ``<backend>.refined_candidates_per_s.<pairs>``,
@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench._common import mug_case, tile, write_results  # noqa: E402
+from bench.common import mug_case, tile, write_results  # noqa: E402
 from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 

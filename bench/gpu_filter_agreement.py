@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from bench._common import write_results  # noqa: E402
+from bench.common import write_results  # noqa: E402
 
 
 def main(argv=None):
@@ -36,7 +36,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     import jax
 
-    from mjx_graspadmm import admm
+    from mjx_graspadmm import gpu_filter
     from mjx_graspadmm import dataset as ds
     from mjx_graspadmm.config import load_config
     from mjx_graspadmm.pipeline import Pipeline
@@ -66,8 +66,8 @@ def main(argv=None):
             val = Validator(pipe.hand, scaled.pieces, scaled.center_of_mass, cfg)
             verdicts = val.validate(Grasps(r.root_pos, q, r.joints), required_groups=req)
             cpu_ok = np.array([v.stage == "ok" for v in verdicts])
-            causes = Counter("+".join(n for b, n in admm.GPU_CAUSES.items() if k & b) or "pass"
-                             for k in r.gpu_cause)
+            causes = Counter("+".join(n for b, n in gpu_filter.GPU_CAUSES.items() if k & b)
+                             or "pass" for k in r.gpu_cause)
             unit = {"object": e.name, "size": size, "init_valid": int(c.valid.sum()),
                     "pipeline_ok": int(np.sum(cpu_ok & r.gpu_pass)),
                     "cpu_all_ok": int(cpu_ok.sum()),

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from bench._common import median_time, write_results  # noqa: E402
+from bench.common import median_time, write_results  # noqa: E402
 from mjx_graspadmm import init  # noqa: E402
 from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
 from mjx_graspadmm.assets.procedural import builtin_object  # noqa: E402

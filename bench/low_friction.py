@@ -19,7 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import quality  # noqa: E402
-from bench._common import RESULTS_DIR, write_results  # noqa: E402
+from bench.common import RESULTS_DIR, write_results  # noqa: E402
 
 FRICTIONS = (0.5, 0.4, 0.3, 0.2, 0.1)
 PAPER_NOTE = "paper Fig. 4 (DexGraspNet objects): ADMM stays above the baseline at every mu"

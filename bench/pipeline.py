@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._common import write_results  # noqa: E402
+from bench.common import write_results  # noqa: E402
 
 
 def main(argv=None):
@@ -37,7 +37,7 @@ def main(argv=None):
         import json
 
         from mjx_graspadmm import dataset as ds
-        from mjx_graspadmm.pipeline import RunSummary
+        from mjx_graspadmm.run_state import RunSummary
         run = Path(args.run_dir)
         m, stats = ds.read_manifest(run), json.loads((run / "stats.json").read_text())
         s = RunSummary(run, stats, (run / "stats.md").read_text(), m["units"]["total"],

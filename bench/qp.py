@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from bench._common import hardware, median_time, write_results  # noqa: E402
+from bench.common import hardware, median_time, write_results  # noqa: E402
 from mjx_graspadmm import quality as Q  # noqa: E402
 from mjx_graspadmm.config import QualityConfig  # noqa: E402
 

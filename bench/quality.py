@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from bench._common import write_results  # noqa: E402
+from bench.common import write_results  # noqa: E402
 
 # name -> (AdmmParams overrides, initialisation) in the paper's Table I / IV order.
 METHODS = {
@@ -104,7 +104,7 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     from mjx_graspadmm import dataset as ds
     from mjx_graspadmm import init
     from mjx_graspadmm.admm import AdmmParams, Refiner
-    from mjx_graspadmm.pipeline import Unit
+    from mjx_graspadmm.run_state import Unit
 
     cfg = pipe.cfg
     A, M = cfg.init.attempts, len(names)
@@ -114,8 +114,8 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
                   for p, mu in zip(params, frictions)]
     stacked = AdmmParams.stack(params, [A] * M)
     refiner = Refiner(pipe.hand, cfg)
-    pipe._refine_fn = lambda scaled, batch, required: refiner.refine(scaled, batch, required,
-                                                                     stacked)
+    def refine_methods(scaled, batch, required, sharding=None):  # the refiner protocol
+        return refiner.refine(scaled, batch, required, stacked, sharding=sharding)
     val_cfgs = [cfg] * M
     if frictions is not None:
         val_cfgs = [dataclasses.replace(
@@ -163,7 +163,7 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
                     parts.append(cands)
             big = _concat(parts)
             t0 = time.time()
-            res, errors = pipe.refine(scaled, big)
+            res, errors = pipe.refine(scaled, big, refine_methods)
             t_shared = t_init + (time.time() - t0) / M
             if pending is not None:
                 pending.result()
@@ -186,8 +186,8 @@ def object_set(obj) -> str:
 
 def stage_label(rec) -> str:
     """First failing stage of an attempt, the GPU filter split into its causes (the first
-    set bit, in the order of ``admm.GPU_CAUSES``) and the disturbance test by direction."""
-    from mjx_graspadmm.admm import GPU_CAUSES
+    set bit, in the order of ``gpu_filter.GPU_CAUSES``) and the disturbance test by direction."""
+    from mjx_graspadmm.gpu_filter import GPU_CAUSES
 
     st = rec["stage"]
     if st == "gpu_filter":
@@ -202,7 +202,7 @@ def funnel(records, sets: dict) -> dict:
     """Attempts per first failing stage, overall, per object set and per size, plus the
     attempts whose initialisation passed no filter (refined anyway, as Dexonomy does) and the
     GPU-filter causes counted with every bit (a candidate may fail several)."""
-    from mjx_graspadmm.admm import GPU_CAUSES
+    from mjx_graspadmm.gpu_filter import GPU_CAUSES
 
     out = {"all": Counter(), "by_set": {}, "by_size": {}, "init_invalid": 0,
            "gpu_filter_any_cause": Counter()}
@@ -346,7 +346,7 @@ def main(argv=None):
         hardware = None
 
         def save(records, seconds, wall):  # after every object-size: a cut-off run keeps them
-            from bench._common import hardware as hw
+            from bench.common import hardware as hw
             done = sorted({r["object"] for r in records[args.methods[0]]})
             tmp = Path(args.save_records + ".tmp")
             tmp.write_text(json.dumps(

@@ -24,10 +24,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench._common import mug_case, tile, write_results  # noqa: E402
+from bench.common import mug_case, tile, write_results  # noqa: E402
 from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
-from mjx_graspadmm.pipeline import make_mesh  # noqa: E402
+from mjx_graspadmm.run_config import make_mesh  # noqa: E402
 
 
 def main(argv=None):

@@ -1,5 +1,5 @@
 """Throughput on one machine: GPU (MJX) refinement against the same ADMM algorithm on CPU
-MuJoCo using every core of the same machine (bench/_cpu_admm.py), same inputs, one run.
+MuJoCo using every core of the same machine (bench/cpu_admm.py), same inputs, one run.
 
 Inputs: the initialisation of the built-in mug at 0.1 m (fingertip templates), tiled to B.
 For each B: refined candidates/s of ``admm.Refiner.refine`` (K, S as given; compile excluded),
@@ -32,8 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench._common import mug_case, tile, write_results  # noqa: E402
-from bench._cpu_admm import CpuAdmm  # noqa: E402
+from bench.common import mug_case, tile, write_results  # noqa: E402
+from bench.cpu_admm import CpuAdmm  # noqa: E402
 from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm import dataset as ds  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402

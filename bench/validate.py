@@ -25,7 +25,7 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import numpy as np  # noqa: E402
 
-from bench._common import write_results  # noqa: E402
+from bench.common import write_results  # noqa: E402
 from mjx_graspadmm import grasp_io  # noqa: E402
 from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
 from mjx_graspadmm.config import Config  # noqa: E402

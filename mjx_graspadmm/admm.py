@@ -1,6 +1,7 @@
 """GraspADMM on MJX: B candidates vmapped through K ADMM iterations in one jitted ``lax.scan``.
 
-Per iteration and candidate (PROTOCOL §2, paper Alg. 1):
+Per iteration and candidate (the GraspADMM paper, Alg. 1; one function per step, as MJX's
+``forward`` is a list of stage calls: :func:`object_step`, :func:`hand_step`, :func:`dual_step`):
 
 1. object step: ``e^2(p_o, n(p_o))`` from the warm-started batched QP (loop friction) plus
    ``rho/2 |p_h - p_o' + lam|^2``, its gradient projected on the surface tangent plane, one step
@@ -27,54 +28,21 @@ see :mod:`mjx_graspadmm.mjx_pieces`.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
-import logging
 from functools import partial
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 
 from mjx_graspadmm import geometry, quality
-from mjx_graspadmm.assets.hands import HandAsset, geom_spheres, is_collision_geom
-from mjx_graspadmm.assets.objects import inflate_hull
+from mjx_graspadmm.assets.hands import HandAsset
+from mjx_graspadmm.assets.pieces import inflate_hull
 from mjx_graspadmm.config import Config
+from mjx_graspadmm.gpu_filter import gpu_filter
+from mjx_graspadmm.hand_model import HandStatic, hand_world, link_closest, mjx, mjx_penetration
 from mjx_graspadmm.mjx_pieces import object_model
 from mjx_graspadmm.scene import build_optimisation_scene
-
-log = logging.getLogger(__name__)
-
-
-def _import_mjx():
-    """``mujoco.mjx``, whose optional warp backend prints "Failed to import warp" on stdout
-    when warp-lang is absent: the lines go to this module's log at DEBUG instead."""
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        from mujoco import mjx as module
-    for line in buf.getvalue().splitlines():
-        log.debug("mujoco.mjx: %s", line)
-    return module
-
-
-mjx = _import_mjx()
-
-_KIND_CODES = {int(mujoco.mjtGeom.mjGEOM_SPHERE): 0, int(mujoco.mjtGeom.mjGEOM_CAPSULE): 1,
-               int(mujoco.mjtGeom.mjGEOM_CYLINDER): 2, int(mujoco.mjtGeom.mjGEOM_BOX): 3}
-_KINDS = (geometry.SPHERE, geometry.CAPSULE, geometry.CYLINDER, geometry.BOX)
-
-
-# Why the GPU filter rejected a candidate (bits of ``RefineResult.gpu_cause``; 0 = passed).
-GPU_MJX_PENETRATION = 1     # MJX hand-object penetration > admm.gpu_max_penetration
-GPU_SPHERE_PENETRATION = 2  # covering-sphere penetration > admm.gpu_max_sphere_penetration
-GPU_GROUP_DISTANCE = 4      # a required group farther than validate.contact_tolerance
-GPU_METRIC = 8              # QP metric e > quality.filter_threshold
-GPU_NOT_FINITE = 16         # non-finite pose or metric
-GPU_CAUSES = {GPU_MJX_PENETRATION: "mjx_penetration", GPU_SPHERE_PENETRATION: "sphere_penetration",
-              GPU_GROUP_DISTANCE: "group_distance", GPU_METRIC: "metric",
-              GPU_NOT_FINITE: "not_finite"}
 
 # ---------------------------------------------------------------------------------------------
 # state and results
@@ -124,57 +92,6 @@ class RefineResult:
     residual_trace: np.ndarray
     metric_trace: np.ndarray
     penetration_trace: np.ndarray
-
-
-@dataclasses.dataclass(frozen=True)
-class _Static:
-    """Hashable per-hand constants of the compiled program."""
-
-    root_qpos_adr: int
-    joint_qpos_adr: tuple
-    mocap_id: int
-    hand_body_ids: tuple          # hand.body_names order -> mjx body id
-    link_geom: tuple              # hand.body_names order -> primary collision geom id
-    link_kind: tuple              # kind code of that geom
-    body_group: tuple             # hand.body_names order -> group index (-1: none)
-    num_groups: int
-    sphere_geom: tuple = ()       # covering spheres of the hand's collision geoms: geom id,
-    sphere_centre: tuple = ()     # centre in the geom frame (3 floats),
-    sphere_radius: tuple = ()     # radius,
-    sphere_group: tuple = ()      # group index of its body (-1: none),
-    sphere_slack: tuple = ()      # how far the geom's surface can stand out of the spheres (m)
-    object_geoms: tuple = ()      # the object's piece geoms and
-    object_meshes: tuple = ()     # their convex meshes (index into mesh_convex)
-
-
-# ---------------------------------------------------------------------------------------------
-# the step
-
-
-def _link_closest(st: _Static, mx: mjx.Model, d: mjx.Data, body_index, targets):
-    """Closest points on each contact's link primitive to ``targets`` (m, 3), world frame."""
-    geom = jnp.asarray(st.link_geom)[body_index]
-    kind = jnp.asarray(st.link_kind)[body_index]
-    pos, rot, size = d.geom_xpos[geom], d.geom_xmat[geom], mx.geom_size[geom]
-
-    def one(t, p, r, s, k):
-        cands = [geometry.closest_point_primitive(name, t, p, r, s)[0] for name in _KINDS]
-        return jnp.select([k == i for i in range(len(_KINDS))], cands, cands[1])
-
-    return jax.vmap(one)(targets, pos, rot, size, kind)
-
-
-def _hand_world(st: _Static, d: mjx.Data, body_index, local):
-    bid = jnp.asarray(st.hand_body_ids)[body_index]
-    return d.xpos[bid] + jnp.einsum("mij,mj->mi", d.xmat[bid], local)
-
-
-def _penetration(d: mjx.Data, inflation: float):
-    """Deepest hand-object penetration (m) into the real pieces: MJX collides against hulls
-    inflated by ``inflation`` (see :func:`inflate_hull`), and marks separated pairs with a
-    positive dist."""
-    dist = d._impl.contact.dist
-    return jnp.maximum(-jnp.min(dist) - inflation, 0.0) if dist.shape[0] else jnp.zeros(())
 
 
 @partial(jax.tree_util.register_dataclass,
@@ -249,23 +166,20 @@ def object_step(cfg: Config, tensors, center, params: AdmmParams, mask, p_h, p_o
     return jnp.where(move, hit.point, p_o), jnp.where(move, hit.normal, n_o), x_new
 
 
-def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, body_index, mask,
-          state: AdmmState, it):
-    """One ADMM (or fixed-contact) iteration for one candidate."""
-    a, q = cfg.admm, cfg.quality
+def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, mask,
+              state: AdmmState, target, n_o):
+    """Step 2 for one candidate: the hand pulled towards ``goal = target - lam`` (``target`` in
+    the fixed-contact baseline) by virtual springs through the transposed point Jacobians, over
+    ``admm.substeps`` steps of ``mjx.step`` with exact hand-object collision. Returns the new
+    data, the hand points in their link frames (m, 3; they slide on their links except in the
+    baseline) and the goal (m, 3); the state's own data and points for rho = 0."""
+    a = cfg.admm
     baseline = params.baseline
     d = state.data
     maskf = mask[:, None].astype(jnp.float32)
-    p_h = _hand_world(st, d, body_index, state.p_h_local)
-
-    # -- step 1: object targets (off for rho = inf and for the baseline) ---------------------
-    p_o, n_o, x_qp = object_step(cfg, tensors, center, params, mask, p_h, state.p_o, state.n_o,
-                                 state.lam, state.x_qp)
-    target = p_o - a.contact_distance * n_o
-
-    # -- step 2: hand (off for rho = 0) ------------------------------------------------------
     goal = jnp.where(baseline, target, target - state.lam)
-    h = _link_closest(st, mx, d, body_index, goal)    # the hand point slides on its link ...
+    # The hand point slides on its link: the link point closest to the goal ...
+    h = link_closest(st, mx.geom_size, d.geom_xpos, d.geom_xmat, body_index, goal)
     bid = jnp.asarray(st.hand_body_ids)[body_index]
     local = jnp.einsum("mji,mj->mi", d.xmat[bid], h - d.xpos[bid])
     slide = (mask & ~baseline)[:, None]                # ... except in the fixed-contact baseline
@@ -274,7 +188,7 @@ def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, bod
     moved = d.replace(qvel=jnp.zeros_like(d.qvel), ctrl=d.qpos[jq])
 
     def substep(d, _):
-        h = _hand_world(st, d, body_index, p_h_local)
+        h = hand_world(st, d, body_index, p_h_local)
         delta = goal - h
         along = jnp.sum(delta * n_o, -1, keepdims=True) * n_o
         force = jnp.where(baseline,
@@ -288,30 +202,51 @@ def _step(cfg: Config, st: _Static, mx, tensors, center, params: AdmmParams, bod
     moved = mjx.kinematics(mx, moved)
     hand_moves = baseline | (params.rho > 0)
     d = _select(hand_moves, moved, d)
-    p_h_local = jnp.where(hand_moves, p_h_local, state.p_h_local)
+    return d, jnp.where(hand_moves, p_h_local, state.p_h_local)
 
-    # -- step 3: dual (annealed) -------------------------------------------------------------
-    p_h = _hand_world(st, d, body_index, p_h_local)
+
+def dual_step(cfg: Config, st: HandStatic, params: AdmmParams, body_index, mask,
+              state: AdmmState, d, p_h_local, target):
+    """Step 3 for one candidate: ``lam <- lam + (p_h - p_o')``, annealed (a contact whose
+    ``|lam|`` exceeded ``admm.lambda_reset`` restarts at 0; always 0 in the baseline). Returns
+    the new dual (m, 3), the mean contact residual and the MJX penetration."""
+    a = cfg.admm
+    maskf = mask[:, None].astype(jnp.float32)
+    p_h = hand_world(st, d, body_index, p_h_local)
     r = (p_h - target) * maskf
     big = jnp.linalg.norm(state.lam, axis=-1, keepdims=True) > a.lambda_reset
     lam = jnp.where(big & params.annealing, 0.0, state.lam + r)
-    lam = jnp.where(baseline, 0.0, lam)
+    lam = jnp.where(params.baseline, 0.0, lam)
     dist = jnp.sum(jnp.linalg.norm(r, axis=-1)) / jnp.maximum(jnp.sum(mask), 1)
-    pen = _penetration(d, cfg.scene.mjx_object_inflation)
+    return lam, dist, mjx_penetration(d, cfg.scene.mjx_object_inflation)
+
+
+def admm_step(cfg: Config, st: HandStatic, mx, tensors, center, params: AdmmParams, body_index,
+              mask, state: AdmmState, it):
+    """One ADMM (or fixed-contact) iteration for one candidate: object, hand and dual steps,
+    then Dexonomy's early stop (baseline) and the per-candidate iteration count. Returns the
+    new state and the traces (mean residual, loop metric e, MJX penetration)."""
+    a, q = cfg.admm, cfg.quality
+    p_h = hand_world(st, state.data, body_index, state.p_h_local)
+    p_o, n_o, x_qp = object_step(cfg, tensors, center, params, mask, p_h, state.p_o, state.n_o,
+                                 state.lam, state.x_qp)
+    target = p_o - a.contact_distance * n_o
+    d, p_h_local = hand_step(cfg, st, mx, params, body_index, mask, state, target, n_o)
+    lam, dist, pen = dual_step(cfg, st, params, body_index, mask, state, d, p_h_local, target)
     new = AdmmState(data=d, p_o=p_o, n_o=n_o, p_h_local=p_h_local, lam=lam, x_qp=x_qp,
                     frozen=state.frozen, last_dist=dist)
     # Dexonomy's early stop (baseline): no more improvement and nothing penetrates.
-    stop = baseline & (state.last_dist - dist < a.baseline_tolerance) & (pen <= 0.0)
+    stop = params.baseline & (state.last_dist - dist < a.baseline_tolerance) & (pen <= 0.0)
     active = ~state.frozen & (it < params.iterations)
     new = _select(active, new, state)
     new = dataclasses.replace(new, frozen=state.frozen | (active & stop))
     e2, _ = quality.metric_squared(new.p_o, new.n_o, mask, center, q.loop_mu, q.loop_mu_t,
                                    q.loop_lb, q.loop_iterations, q.num_edges, x0=new.x_qp)
     return new, (new.last_dist, jnp.sqrt(jnp.maximum(e2, 0.0)),
-                 _penetration(new.data, cfg.scene.mjx_object_inflation))
+                 mjx_penetration(new.data, cfg.scene.mjx_object_inflation))
 
 
-def _init_state(cfg: Config, st: _Static, mx, tensors, center, root_pos, root_quat, joints,
+def _init_state(cfg: Config, st: HandStatic, mx, tensors, center, root_pos, root_quat, joints,
                 body_index, hand_points, object_points, mask):
     d = mjx.make_data(mx)
     r = st.root_qpos_adr
@@ -332,142 +267,21 @@ def _init_state(cfg: Config, st: _Static, mx, tensors, center, root_pos, root_qu
                      last_dist=jnp.full((), jnp.inf))
 
 
-def _refine(cfg: Config, st: _Static, length: int, mx, tensors, center, params, root_pos,
+def _refine(cfg: Config, st: HandStatic, length: int, mx, tensors, center, params, root_pos,
             root_quat, joints, body_index, hand_points, object_points, mask, required):
     """jit(lax.scan(vmap(step))) over ``length`` iterations (``params.iterations`` of them
     active); returns final states, traces and the GPU filter."""
     init = jax.vmap(partial(_init_state, cfg, st, mx, tensors, center))
     state = init(root_pos, root_quat, joints, body_index, hand_points, object_points, mask)
-    step = jax.vmap(lambda s, b, m, p, it: _step(cfg, st, mx, tensors, center, p, b, m, s, it),
+    step = jax.vmap(lambda s, b, m, p, it: admm_step(cfg, st, mx, tensors, center, p, b, m, s, it),
                     in_axes=(0, 0, 0, 0, None))
 
     def body(s, it):
         return step(s, body_index, mask, params, it)
 
     state, traces = jax.lax.scan(body, state, jnp.arange(length))
-    return state, traces, _gpu_filter(cfg, st, mx, tensors, center, state, body_index, mask,
-                                      required, params.filter_mu)
-
-
-def _sphere_slack(m: mujoco.MjModel, g: int, centres: np.ndarray, radii: np.ndarray) -> float:
-    """Largest distance from a point of geom ``g``'s surface to the union of its covering
-    spheres (m): the spheres lie inside the geom, so a geom within ``tol`` of the object has a
-    sphere within ``tol + slack`` of it."""
-    if len(radii) == 0:
-        return 0.0
-    t, size = int(m.geom_type[g]), m.geom_size[g]
-    G = mujoco.mjtGeom
-    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
-        r = float(size[0])
-        gap = float(np.max(np.diff(np.sort(centres[:, 2])))) if len(radii) > 1 else 0.0
-        bulge = r - np.sqrt(max(r * r - (gap / 2) ** 2, 0.0))
-        # a cylinder's rim stands out of its end spheres by r (sqrt 2 - 1)
-        return float(bulge + (r * (np.sqrt(2) - 1) if t == int(G.mjGEOM_CYLINDER) else 0.0))
-    if t == int(G.mjGEOM_BOX):
-        # sampled surface points against the sphere union (corners are the worst case)
-        h = size[:3]
-        grid = np.stack(np.meshgrid(*[np.linspace(-x, x, 9) for x in h], indexing="ij"),
-                        -1).reshape(-1, 3)
-        on_surface = grid[np.any(np.isclose(np.abs(grid), h), axis=1)]
-        d = np.linalg.norm(on_surface[:, None] - centres[None], axis=-1) - radii[None]
-        return float(np.max(np.min(d, axis=1)))
-    return 0.0
-
-
-def _covering_spheres(m: mujoco.MjModel, hand_geoms, body_group: dict,
-                      spacing: float = 0.008) -> dict:
-    """Spheres covering the hand's primitive collision geoms (as in the initialisation's
-    penetration filter), with each sphere's finger group (``body_group``: body id -> group
-    index) and its geom's slack (:func:`_sphere_slack`), as hashable tuples for
-    :class:`_Static`."""
-    geom, centre, radius, group, slack = [], [], [], [], []
-    for g in hand_geoms:
-        if not is_collision_geom(m, int(g)):
-            continue
-        c, r = geom_spheres(m, int(g), spacing)
-        geom += [int(g)] * len(r)
-        centre += [tuple(float(x) for x in row) for row in c]
-        radius += [float(x) for x in r]
-        group += [body_group.get(int(m.geom_bodyid[g]), -1)] * len(r)
-        slack += [_sphere_slack(m, int(g), c, r)] * len(r)
-    return {"sphere_geom": tuple(geom), "sphere_centre": tuple(centre),
-            "sphere_radius": tuple(radius), "sphere_group": tuple(group),
-            "sphere_slack": tuple(slack)}
-
-
-def _sphere_centres(st: _Static, d: mjx.Data):
-    """World centres (S, 3) of the hand's covering spheres."""
-    g = jnp.asarray(st.sphere_geom)
-    return d.geom_xpos[g] + jnp.einsum("sij,sj->si", d.geom_xmat[g],
-                                       jnp.asarray(st.sphere_centre, jnp.float32))
-
-
-def _piece_distance(st: _Static, mx: mjx.Model, d: mjx.Data, points):
-    """Lower bound (m) of the signed distance of ``points`` (S, 3) to the union of the MJX
-    object pieces (the collision geometry the CPU validation shares, up to the 1 mm
-    inflation), shape (S,): per piece the largest face-plane distance (exact inside and in
-    face regions, an underestimate near edges), then the smallest over the pieces. Real objects
-    often come with convex pieces that stand millimetres out of their surface mesh; contact is
-    judged on the pieces, as the validation does."""
-    out = []
-    for g, k in zip(st.object_geoms, st.object_meshes):
-        mesh = mx._impl.mesh_convex[k]
-        R, c = d.geom_xmat[g], d.geom_xpos[g]
-        local = (points - c) @ R                                   # (S, 3) in the geom frame
-        offset = jnp.sum(mesh.face_normal * mesh.face[:, 0], -1)   # (F,)
-        out.append(jnp.max(local @ mesh.face_normal.T - offset, axis=-1))
-    return jnp.min(jnp.stack(out), axis=0)
-
-
-def _group_distances(st: _Static, sphere_dist):
-    """Lower bound (m) of each finger group's distance to the object, shape (G,): its nearest
-    sphere minus the geom's slack (inf for a group without spheres)."""
-    group = jnp.asarray(st.sphere_group)
-    lower = sphere_dist - jnp.asarray(st.sphere_slack, jnp.float32)
-    return jnp.stack([jnp.min(jnp.where(group == k, lower, jnp.inf))
-                      for k in range(st.num_groups)])
-
-
-def _gpu_filter(cfg: Config, st: _Static, mx, tensors, center, state, body_index, mask,
-                required, filter_mu):
-    """Cheap plausibility checks before CPU validation, each a superset of the CPU check it
-    screens for: MJX penetration depth, the covering spheres' penetration into the surface
-    mesh, every required group having a link within the contact tolerance of the object pieces
-    (MJX reports distances only for touching pairs, and mesh margins are not supported, so the
-    pieces' face planes measure it), and the QP metric with the filter's friction at the
-    realised contacts."""
-    def one(s, b, m, req, mu):
-        d = s.data
-        pen = _penetration(d, cfg.scene.mjx_object_inflation)
-        p_h = _hand_world(st, d, b, s.p_h_local)
-        hit = geometry.closest_point(tensors, p_h)
-        # A required finger touches when any of its links is within the contact tolerance of
-        # the pieces, as in the CPU validation (a sliding hand point may end off the patch).
-        if st.sphere_geom:
-            # Covering spheres: their penetration into the surface mesh (independent of MJX's
-            # collision budget and exact for capsules, so it catches links that MJX's narrow
-            # phase dropped or lost), and their distance to the pieces for the contact check.
-            x, r = _sphere_centres(st, d), jnp.asarray(st.sphere_radius, jnp.float32)
-            deep = geometry.sphere_penetration(tensors, x, r)
-            to_pieces = _piece_distance(st, mx, d, x) - r
-            touched = _group_distances(st, to_pieces) <= cfg.validate.contact_tolerance
-        else:
-            near = m & (hit.distance <= cfg.validate.contact_tolerance)
-            group = jnp.asarray(st.body_group)[b]
-            touched = jnp.stack([jnp.any(near & (group == g)) for g in range(st.num_groups)])
-            deep = jnp.zeros(())
-        groups_ok = jnp.all(jnp.where(req, touched, True))
-        e, _, ok = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality, mu=mu)
-        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
-        a = cfg.admm
-        cause = (jnp.where(pen > a.gpu_max_penetration, GPU_MJX_PENETRATION, 0)
-                 | jnp.where(deep > a.gpu_max_sphere_penetration, GPU_SPHERE_PENETRATION, 0)
-                 | jnp.where(groups_ok, 0, GPU_GROUP_DISTANCE) | jnp.where(ok, 0, GPU_METRIC)
-                 | jnp.where(finite, 0, GPU_NOT_FINITE)).astype(jnp.int32)
-        gpu_pass = cause == 0
-        sphere_deep = jnp.where(cause & GPU_SPHERE_PENETRATION, deep, 0.0)
-        return e, jnp.maximum(pen, sphere_deep), groups_ok, gpu_pass, cause
-    return jax.vmap(one)(state, body_index, mask, required, filter_mu)
+    return state, traces, gpu_filter(cfg, st, mx, tensors, center, state, body_index, mask,
+                                     required, params.filter_mu)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -490,33 +304,9 @@ class Refiner:
             template_pieces = [cube * (1 - 0.01 * i) for i in range(cfg.objects.num_pieces)]
         self.scene = build_optimisation_scene(hand, template_pieces, cfg.scene,
                                               cfg.objects.gpu_max_hull_vertices)
-        m = self.scene.model
-        self.base = mjx.put_model(m, impl=cfg.scene.mjx_impl)
-        group_names = tuple(hand.groups)
-        stand_in = set(int(g) for g in self.scene.mjx_spheres)   # MJX-only sphere chains
-        link_geom, link_kind = [], []
-        for b in hand.body_names:
-            bid = m.body(b).id
-            geoms = [g for g in np.nonzero(m.geom_bodyid == bid)[0] if is_collision_geom(m, g)
-                     and int(m.geom_type[g]) in _KIND_CODES and g not in stand_in]
-            g = geoms[0] if geoms else int(self.scene.hand_geoms[0])
-            link_geom.append(int(g))
-            link_kind.append(_KIND_CODES.get(int(m.geom_type[g]), 1))
-        body_group = [group_names.index(hand.group_of_body(b))
-                      if hand.group_of_body(b) is not None else -1 for b in hand.body_names]
-        self.static = _Static(
-            root_qpos_adr=self.scene.root_qpos_adr,
-            joint_qpos_adr=tuple(int(i) for i in self.scene.joint_qpos_adr),
-            mocap_id=self.scene.mocap_id,
-            hand_body_ids=tuple(int(m.body(b).id) for b in hand.body_names),
-            link_geom=tuple(link_geom), link_kind=tuple(link_kind),
-            body_group=tuple(body_group), num_groups=len(group_names),
-            object_geoms=tuple(int(g) for g in self.scene.object_geoms),
-            object_meshes=tuple(int(m.geom_dataid[g]) for g in self.scene.object_geoms),
-            **_covering_spheres(m, self.scene.hand_geoms,
-                                {int(m.body(b).id): g for b, g in zip(hand.body_names,
-                                                                      body_group)}))
-        self.group_names = group_names
+        self.base = mjx.put_model(self.scene.model, impl=cfg.scene.mjx_impl)
+        self.static = HandStatic.build(hand, self.scene)
+        self.group_names = tuple(hand.groups)
         # The scan length is the larger of the two modes' iteration counts, so ADMM variants
         # and the fixed-contact baseline share one compiled program.
         length = max(cfg.admm.iterations, cfg.admm.baseline_iterations)

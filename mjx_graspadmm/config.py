@@ -1,6 +1,8 @@
 """Frozen configuration dataclasses for every stage, loaded from YAML plus CLI overrides.
 
-The defaults reproduce the paper (GraspADMM) and its peers' constants; see PROTOCOL.md.
+The defaults reproduce the GraspADMM paper and its peers' constants (Dexonomy's optimisation
+scene, initialisation and post-filters; DexGraspBench's six-disturbance evaluation); each
+section's docstring names the source of its constants.
 A config file is a mapping ``section -> {key: value}``; command-line overrides are
 ``section.key=value`` strings whose values are parsed as YAML scalars/lists.
 
@@ -21,13 +23,15 @@ import yaml
 
 from mjx_graspadmm.config_rules import (  # noqa: F401 - re-exported
     RENDER_BACKENDS, RULES, ConfigError, check_keys, check_relations, check_runtime)
+from mjx_graspadmm.fileio import write_text_atomic
 
 
 @dataclass(frozen=True)
 class ObjectConfig:
     """Object assets: normalisation, sizes, convex pieces and mesh-tensor budgets."""
 
-    # Object sizes in metres = bounding-box half-diagonal after normalisation (PROTOCOL §8).
+    # Object sizes in metres = bounding-box half-diagonal after normalisation (Dexonomy: the
+    # mesh is normalised to half-diagonal 1 and scaled by the size, 0.05-0.20 m).
     sizes: tuple[float, ...] = (0.05, 0.08, 0.11, 0.14, 0.17, 0.20)
     # Fixed number of convex pieces P in the MJX optimisation scene (padded / merged to fit).
     num_pieces: int = 16
@@ -59,7 +63,8 @@ class ObjectConfig:
 
 @dataclass(frozen=True)
 class QualityConfig:
-    """Force-closure QP metric e (PROTOCOL §1)."""
+    """Force-closure QP metric e (GraspADMM: mu 0.1, lb 0.01 in the ADMM loop; mu 0.6, lb 0,
+    accept e <= 1e-3 in the post-filter)."""
 
     # Friction-pyramid edges per contact (4 or 8); plus 2 torsional edges when mu_t > 0.
     num_edges: int = 4
@@ -84,7 +89,9 @@ class QualityConfig:
 
 @dataclass(frozen=True)
 class SceneConfig:
-    """Optimisation scene (PROTOCOL §3) and evaluation scene (PROTOCOL §5)."""
+    """Optimisation scene (Dexonomy and GraspADMM: timestep 0.002 s, kp 5, loose root weld) and
+    evaluation scene (DexGraspBench: timestep 0.004 s, kp 5, friction 0.6 / 0.02, object
+    0.1 kg)."""
 
     opt_timestep: float = 0.002
     opt_weld_torquescale: float = 10.0
@@ -129,7 +136,7 @@ class SceneConfig:
 
 @dataclass(frozen=True)
 class InitConfig:
-    """Dexonomy-style sampling-based initialisation (PROTOCOL §8, paper §III-A)."""
+    """Dexonomy-style sampling-based initialisation (GraspADMM paper §III-A)."""
 
     surface_points: int = 1024
     rotations: int = 8
@@ -147,7 +154,8 @@ class InitConfig:
 
 @dataclass(frozen=True)
 class AdmmConfig:
-    """ADMM refinement (PROTOCOL §2)."""
+    """ADMM refinement (GraspADMM authors' defaults: K = 50, rho = 1e3, alpha = 2e-4, 10
+    substeps, k_f = 500, lambda reset above 2e-2, cdist 1 mm)."""
 
     # "admm" (GraspADMM) or "fixed_contact" (Dexonomy's own refinement).
     mode: str = "admm"
@@ -176,7 +184,9 @@ class AdmmConfig:
 
 @dataclass(frozen=True)
 class ValidateConfig:
-    """Exact CPU MuJoCo validation (PROTOCOL §4-5)."""
+    """Exact CPU MuJoCo validation: Dexonomy's post-filters (contacts within 2 mm, squeeze from
+    10 x the QP forces, pregrasp margin 4.5 cm over 20 steps, <= 10 waypoints) and
+    DexGraspBench's six-disturbance test (1.0 N for 2.0 s; moved < 5 cm, rotated < 15 deg)."""
 
     contact_tolerance: float = 2e-3
     disturbance_force: float = 1.0
@@ -189,7 +199,8 @@ class ValidateConfig:
     pregrasp_waypoints: int = 10
     workers: int = 0  # 0 = all cores
     # Post-filter tolerances. Hand-object and hand-hand penetration deeper than this (m) is
-    # rejected (PROTOCOL says >= 0; 0.1 mm absorbs collision-solver noise, reported as PD 0.0).
+    # rejected (Dexonomy asks for a signed distance >= 0; 0.1 mm absorbs collision-solver noise,
+    # reported as PD 0.0).
     penetration_tolerance: float = 1e-4
     # Joint angles may exceed their limits by this much (rad) before the grasp is rejected.
     joint_limit_tolerance: float = 1e-3
@@ -389,9 +400,5 @@ def to_dict(cfg: Config) -> dict[str, dict[str, Any]]:
 
 
 def save_config(cfg: Config, path: str | os.PathLike) -> None:
-    """Write the effective config as YAML (atomically: temp file + rename)."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    os.replace(tmp, p)
+    """Write the effective config as YAML (atomically: :func:`fileio.write_text_atomic`)."""
+    write_text_atomic(path, yaml.safe_dump(to_dict(cfg), sort_keys=False))

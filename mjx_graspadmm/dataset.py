@@ -1,5 +1,4 @@
-"""Dataset files of a run (DESIGN §8): atomic writes, names, the per-object-size ``.npz`` and the
-manifest.
+"""Dataset files of a run: atomic writes, names, the per-object-size ``.npz`` and the manifest.
 
 Layout of ``<run.output>/``::
 
@@ -9,8 +8,8 @@ Layout of ``<run.output>/``::
     stats.json, stats.md            metrics (GSR, OSR, CDC, CLN, PD, Div, speed)
     checkpoint/                     orbax run state (done object-sizes, seed), for resume
 
-Every file is written to a temporary name in the same folder and moved into place with
-``os.replace``, so a killed run leaves either the old file, the new one, or a stray
+Every file is written through :mod:`mjx_graspadmm.fileio`: a temporary name in the same folder,
+then ``os.replace``, so a killed run leaves either the old file, the new one, or a stray
 ``.*.tmp-*`` file (removed at the next start) -- never a truncated file under the real name.
 The ``.npz`` files hold plain arrays only (strings as fixed-width unicode): ``np.load`` needs no
 ``allow_pickle``.
@@ -29,39 +28,14 @@ from typing import Mapping
 
 import numpy as np
 
+from mjx_graspadmm.fileio import (  # noqa: F401 - part of the dataset API
+    remove_stale_temp_files, write_bytes_atomic, write_text_atomic)
+
 FORMAT = "mjx_graspadmm-dataset-v1"
 GRASP_DIR = "grasps"
 
 
 # --------------------------------------------------------------------------- atomic writes
-
-def _tmp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
-def write_bytes_atomic(path: str | os.PathLike, data: bytes, hook=None) -> Path:
-    """Write ``data`` to ``path`` via a temp file in the same folder + fsync + ``os.replace``.
-    ``hook(name)`` (tests) is called between writing the temp file and renaming it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if hook is not None:
-            hook("before_replace")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)  # nothing partial is left (a SIGKILL leaves it: see resume)
-        raise
-    return path
-
-
-def write_text_atomic(path, text: str, hook=None) -> Path:
-    return write_bytes_atomic(path, text.encode(), hook)
-
 
 def write_json_atomic(path, obj, hook=None) -> Path:
     return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False,
@@ -83,19 +57,6 @@ def save_npz_atomic(path, arrays: Mapping[str, np.ndarray], hook=None) -> Path:
     buf = io.BytesIO()
     np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
     return write_bytes_atomic(path, buf.getvalue(), hook)
-
-
-def remove_stale_temp_files(root: str | os.PathLike) -> int:
-    """Delete ``.*.tmp-*`` files left by a killed run below ``root``; returns how many."""
-    n = 0
-    root = Path(root)
-    if not root.is_dir():
-        return 0
-    for p in root.rglob(".*.tmp-*"):
-        if p.is_file():
-            p.unlink(missing_ok=True)
-            n += 1
-    return n
 
 
 # --------------------------------------------------------------------------- names

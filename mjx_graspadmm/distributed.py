@@ -60,14 +60,11 @@ def shard_output(cfg: Config) -> Path:
     return out if n <= 1 else out / f"shard-{i:03d}-of-{n:03d}"
 
 
-def merge(run_dir: str | os.PathLike) -> dict:
-    """Join the shards of ``run_dir`` into one manifest and one stats table; returns the
-    merged manifest. Raises FileNotFoundError (no shard) or ValueError (shards of different
-    runs, a missing shard)."""
+def _shard_manifests(root: Path) -> tuple[list, dict]:
+    """([(shard folder, manifest)], the shards' common result config without run.process_id);
+    raises as :func:`merge` says."""
     from mjx_graspadmm import dataset as ds
-    from mjx_graspadmm import metrics
 
-    root = Path(run_dir)
     shards = sorted(p for p in root.glob(SHARD_GLOB) if p.is_dir())
     if not shards:
         raise FileNotFoundError(f"{root}: no {SHARD_GLOB} folders to merge")
@@ -87,6 +84,18 @@ def merge(run_dir: str | os.PathLike) -> dict:
         if other != base:
             diff = sorted(k for k in set(base) | set(other) if base.get(k) != other.get(k))
             raise ValueError(f"{s}: another run's shard ({', '.join(diff)} differ)")
+    return manifests, base
+
+
+def merge(run_dir: str | os.PathLike) -> dict:
+    """Join the shards of ``run_dir`` into one manifest and one stats table; returns the
+    merged manifest. Raises FileNotFoundError (no shard) or ValueError (shards of different
+    runs, a missing shard)."""
+    from mjx_graspadmm import dataset as ds
+    from mjx_graspadmm import metrics
+
+    root = Path(run_dir)
+    manifests, base = _shard_manifests(root)
     objects, records, elapsed = [], [], 0.0
     for s, m in manifests:
         rel = s.relative_to(root)

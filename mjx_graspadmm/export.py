@@ -1,4 +1,4 @@
-"""Export a run's grasps to the peers' per-grasp formats (PROTOCOL §8).
+"""Export a run's grasps to the peers' per-grasp formats (Dexonomy and DexGraspBench files).
 
 ``python -m mjx_graspadmm.export RUN_DIR --format dexonomy|dexgraspbench [--out DIR] [--all]``
 
@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_graspadmm import dataset as ds
+from mjx_graspadmm.rotations import quat_to_mat_np
 
 FORMATS = ("dexonomy", "dexgraspbench")
 IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
@@ -43,13 +44,6 @@ def scale_folder(size: float) -> str:
     if abs(s - round(s)) < 1e-6:
         return f"scale{int(round(s)):03d}_pose000"
     return f"scale{s:07.3f}".replace(".", "p") + "_pose000"
-
-
-def _quat_mat(q):
-    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 class HandFK:
@@ -73,7 +67,7 @@ class HandFK:
         d.qpos[self.qadr] = qpos[7:]
         self._mj.mj_kinematics(self.model, d)
         R0, p0 = d.xmat[self.root].reshape(3, 3), d.xpos[self.root]
-        Rw, tw = _quat_mat(qpos[3:7]), qpos[:3]
+        Rw, tw = quat_to_mat_np(qpos[3:7]), qpos[:3]
         P, N = np.zeros((len(points), 3)), np.zeros((len(points), 3))
         for i, (b, p, n) in enumerate(zip(body_index, points, normals)):
             bid = self.bids[int(b)]

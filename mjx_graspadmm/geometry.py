@@ -1,5 +1,5 @@
-"""Batched geometry in JAX: exact closest point on a padded object mesh, closest point on hand
-link primitives, and rotation helpers (MuJoCo's wxyz quaternion convention).
+"""Batched geometry in JAX: exact closest point on a padded object mesh and closest point on hand
+link primitives (quaternions and rotation matrices: :mod:`mjx_graspadmm.rotations`).
 
 Everything here is pure, float32, and jit/vmap friendly.
 
@@ -67,16 +67,8 @@ def safe_normalize(x, fallback=None, axis=-1):
 FACE, EDGE_AB, EDGE_BC, EDGE_CA, VERT_A, VERT_B, VERT_C = range(7)
 
 
-def closest_on_triangle(p, a, b, c):
-    """Closest point on triangle (a, b, c) to p; all (..., 3), broadcasting.
-
-    Returns ``(offset, bary, region)``: ``offset`` = closest point − a (relative to the
-    triangle, for float32 accuracy), barycentric weights (..., 3) of (a, b, c), and the region
-    code (FACE, EDGE_AB, ...). Differentiable in p; no NaNs for degenerate triangles.
-    """
-    ab = b - a
-    ac = c - a
-    ap = p - a
+def _triangle_terms(ap, ab, ac):
+    """Ericson's dot products d1..d6 and signed areas va, vb, vc of ap = p - a."""
     d1 = _dot(ab, ap)
     d2 = _dot(ac, ap)
     bp = ap - ab
@@ -88,6 +80,19 @@ def closest_on_triangle(p, a, b, c):
     vc = d1 * d4 - d3 * d2
     vb = d5 * d2 - d1 * d6
     va = d3 * d6 - d5 * d4
+    return d1, d2, d3, d4, d5, d6, va, vb, vc
+
+
+def closest_on_triangle(p, a, b, c):
+    """Closest point on triangle (a, b, c) to p; all (..., 3), broadcasting.
+
+    Returns ``(offset, bary, region)``: ``offset`` = closest point − a (relative to the
+    triangle, for float32 accuracy), barycentric weights (..., 3) of (a, b, c), and the region
+    code (FACE, EDGE_AB, ...). Differentiable in p; no NaNs for degenerate triangles.
+    """
+    ab = b - a
+    ac = c - a
+    d1, d2, d3, d4, d5, d6, va, vb, vc = _triangle_terms(p - a, ab, ac)
 
     one = jnp.ones_like(d1)
     zero = jnp.zeros_like(d1)
@@ -260,12 +265,6 @@ def closest_point(tensors, points):
     return jax.tree_util.tree_map(lambda x: x.reshape(lead + x.shape[1:]), hit)
 
 
-def project_to_surface(tensors, points):
-    """Convenience: (surface point, inward normal) for points (..., 3)."""
-    hit = closest_point(tensors, points)
-    return hit.point, hit.normal
-
-
 def sphere_distance(tensors, centres, radii):
     """Signed distance (m) of each sphere (centres (S, 3), radii (S,)) to the object surface:
     the centre's signed distance (negative inside) minus the radius; shape (S,)."""
@@ -377,70 +376,3 @@ def closest_point_primitive(kind, points, pos, rot, size):
     x = _to_local(points, pos, rot)
     q, n = _PRIMITIVES[kind](x, jnp.asarray(size, jnp.float32))
     return _to_world(q, pos, rot), _to_world(n, pos, rot, is_dir=True)
-
-
-def primitive_geom_type(mj_type: int) -> str:
-    """Map a MuJoCo geom type id (mjGEOM_SPHERE=2, CAPSULE=3, CYLINDER=5, BOX=6) to a kind."""
-    return {2: SPHERE, 3: CAPSULE, 5: CYLINDER, 6: BOX}[int(mj_type)]
-
-
-# ---------------------------------------------------------------------------------------------
-# rotations (MuJoCo quaternion convention: w, x, y, z)
-# ---------------------------------------------------------------------------------------------
-
-
-def quat_to_mat(q):
-    """Unit quaternion(s) (..., 4) wxyz → rotation matrices (..., 3, 3). Normalises q."""
-    q = safe_normalize(q, fallback=jnp.zeros_like(q).at[..., 0].set(1.0))
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return jnp.stack([
-        jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def mat_to_quat(m):
-    """Rotation matrices (..., 3, 3) → unit quaternions (..., 4) wxyz with w >= 0."""
-    m = jnp.asarray(m)
-    t = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    cands = jnp.stack([
-        jnp.stack([1 + t, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
-                   m[..., 1, 0] - m[..., 0, 1]], -1),
-        jnp.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2],
-                   m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
-        jnp.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0],
-                   1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], m[..., 1, 2] + m[..., 2, 1]], -1),
-        jnp.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0],
-                   m[..., 1, 2] + m[..., 2, 1], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1),
-    ], -2)                                                  # (..., 4 candidates, 4)
-    diag = jnp.stack([t, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
-    idx = jnp.argmax(diag, axis=-1)
-    q = jnp.take_along_axis(cands, idx[..., None, None], axis=-2)[..., 0, :]
-    q = safe_normalize(q, fallback=jnp.zeros_like(q).at[..., 0].set(1.0))
-    return jnp.where(q[..., :1] < 0, -q, q)
-
-
-def quat_mul(a, b):
-    """Hamilton product a ⊗ b of wxyz quaternions (..., 4)."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return jnp.stack([aw * bw - ax * bx - ay * by - az * bz,
-                      aw * bx + ax * bw + ay * bz - az * by,
-                      aw * by - ax * bz + ay * bw + az * bx,
-                      aw * bz + ax * by - ay * bx + az * bw], -1)
-
-
-def quat_rotate(q, v):
-    """Rotate vectors v (..., 3) by wxyz quaternions q (..., 4)."""
-    return jnp.einsum("...ij,...j->...i", quat_to_mat(q), v)
-
-
-def transform_points(points, pos, rot):
-    """World points from local: rot @ p + pos, for points (..., 3)."""
-    return points @ rot.T + pos
-
-
-def inverse_transform_points(points, pos, rot):
-    """Local points from world: rot^T (p − pos)."""
-    return (points - pos) @ rot

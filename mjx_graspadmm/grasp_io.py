@@ -1,4 +1,4 @@
-"""External grasp files (DexGraspBench / BODex and Dexonomy formats, PROTOCOL §8) and judging them.
+"""External grasp files (the DexGraspBench / BODex and Dexonomy formats) and judging them.
 
 Both formats are a pickled ``dict`` saved with ``np.save`` (load with ``allow_pickle``):
 
@@ -34,6 +34,7 @@ import numpy as np
 
 from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.config import Config
+from mjx_graspadmm.rotations import quat_conj_np, quat_mul_np, quat_rotate_np
 from mjx_graspadmm.validate import Grasps, Validator, Verdict
 
 _SUFFIX = "__reroot"
@@ -193,33 +194,16 @@ def load_grasps(paths: Iterable[str | os.PathLike]) -> list[ExternalGrasp]:
 
 # --------------------------------------------------------------------------- frames
 
-def _quat_conj(q):
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def _quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def _quat_rot(q, v):
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, np.asarray(q, np.float64) / np.linalg.norm(q))
-    return m.reshape(3, 3) @ v
-
-
 def to_object_frame(qpos: np.ndarray, obj_pose: np.ndarray) -> np.ndarray:
     """Hand qpos(es) ``[xyz, wxyz, joints]`` from the world into the object frame."""
     qpos = np.array(qpos, np.float64)
     flat = qpos.reshape(-1, qpos.shape[-1])
     t, q = np.asarray(obj_pose[:3], np.float64), np.asarray(obj_pose[3:7], np.float64)
     q = q / np.linalg.norm(q)
-    qi = _quat_conj(q)
+    qi = quat_conj_np(q)
     for row in flat:
-        row[:3] = _quat_rot(qi, row[:3] - t)
-        r = _quat_mul(qi, row[3:7] / np.linalg.norm(row[3:7]))
+        row[:3] = quat_rotate_np(qi, row[:3] - t)
+        r = quat_mul_np(qi, row[3:7] / np.linalg.norm(row[3:7]))
         row[3:7] = r if r[0] >= 0 else -r
     return flat.reshape(qpos.shape)
 
@@ -233,8 +217,8 @@ def compose_root(qpos: np.ndarray, offset: Optional[np.ndarray]) -> np.ndarray:
     flat = qpos.reshape(-1, qpos.shape[-1])
     for row in flat:
         q = row[3:7] / np.linalg.norm(row[3:7])
-        row[:3] = row[:3] + _quat_rot(q, off[:3])
-        row[3:7] = _quat_mul(q, off[3:7] / np.linalg.norm(off[3:7]))
+        row[:3] = row[:3] + quat_rotate_np(q, off[:3])
+        row[3:7] = quat_mul_np(q, off[3:7] / np.linalg.norm(off[3:7]))
     return flat.reshape(qpos.shape)
 
 
@@ -303,7 +287,8 @@ def judge_external(hand: HandAsset, records: Sequence[ExternalGrasp],
     the files' own pregrasp -> grasp -> squeeze. ``filters=True`` runs our post-filters too
     (QP, contacts; the squeeze and pregrasp still come from the file). ``hand_root_offset``: see
     :func:`to_grasps`. ``displace`` (3,) shifts every hand pose (world frame): a negative
-    control. ``friction`` / ``torsional_friction``: the hard variant (PROTOCOL §5)."""
+    control. ``friction`` / ``torsional_friction``: the hard variant (GraspADMM paper
+    Fig. 4: torsional friction 0, tangential 0.5 down to 0.1)."""
     groups = defaultdict(list)
     for i, r in enumerate(records):
         groups[(r.obj_id, round(r.obj_scale, 9))].append(i)

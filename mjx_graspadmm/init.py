@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 import trimesh
 
-from mjx_graspadmm import geometry, quality
+from mjx_graspadmm import geometry, quality, rotations
 from mjx_graspadmm.assets.hands import HandAsset, geom_spheres, is_collision_geom
 from mjx_graspadmm.assets.templates import TemplateSet
 from mjx_graspadmm.config import InitConfig, QualityConfig
@@ -280,7 +280,7 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first), None, length=N - 1)
     sel = jnp.concatenate([first[None], picks])
 
-    quat = geometry.mat_to_quat(R[sel])
+    quat = rotations.mat_to_quat(R[sel])
     t_sel = t_idx[sel]
     return Candidates(
         root_pos=trans[sel], root_quat=quat, joints=frames.joints[t_sel],
@@ -307,9 +307,9 @@ def random_hand_poses(tensors, cands: Candidates, center, key) -> Candidates:
     n = cands.root_pos.shape[0]
     q = jax.random.normal(key, (n, 4))
     q = q / jnp.linalg.norm(q, axis=-1, keepdims=True)           # uniform on SO(3)
-    R = jax.vmap(geometry.quat_to_mat)(q)
+    R = jax.vmap(rotations.quat_to_mat)(q)
     pos = center + jnp.einsum("nij,nj->ni", R, cands.root_pos - center)
-    quat = jax.vmap(geometry.quat_mul)(q, cands.root_quat)
+    quat = jax.vmap(rotations.quat_mul)(q, cands.root_quat)
     moved = center + jnp.einsum("nij,nmj->nmi", R, cands.object_points - center)
     hit = geometry.closest_point(tensors, moved)
     return dataclasses.replace(cands, root_pos=pos, root_quat=quat, object_points=hit.point,

@@ -1,6 +1,7 @@
-"""The paper's metrics (PROTOCOL §6): GSR, OSR, CDC, CLN, PD, Div and speed.
+"""The GraspADMM paper's metrics (its Sec. IV-A): GSR, OSR, CDC, CLN, PD, Div and speed.
 
-Inputs are per-attempt records (plain dicts, e.g. from :func:`record_from_verdict`) with keys
+Inputs are per-attempt records (plain dicts, e.g. from :func:`mjx_graspadmm.dataset.unit_records`)
+with keys
 
 ``object``, ``size`` (float, m), ``template`` (str), ``passed`` (bool), ``group_distances``
 (group -> smallest non-negative hand-object distance, m, for the groups in contact),
@@ -25,6 +26,8 @@ from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
+from mjx_graspadmm.rotations import axis_angle_np
+
 
 def cdc(group_distances: Mapping[str, float]) -> float:
     """Contact-distance consistency (m): max - min over the fingers in contact (0 if < 2)."""
@@ -37,17 +40,6 @@ def cln(contact_links: Iterable[str]) -> int:
     return len(set(contact_links))
 
 
-def axis_angle(quat_wxyz: np.ndarray) -> np.ndarray:
-    """(..., 4) wxyz -> (..., 3) rotation vectors (angle in [0, pi])."""
-    q = np.asarray(quat_wxyz, np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    q = np.where(q[..., :1] < 0, -q, q)
-    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
-    ang = 2.0 * np.arctan2(s, q[..., :1])
-    scale = np.where(s > 1e-12, ang / np.maximum(s, 1e-12), 2.0)
-    return q[..., 1:] * scale
-
-
 def diversity(root_pos, root_quat, joints) -> float:
     """Div (%): first eigenvalue / sum of eigenvalues of the pose covariance (lower = more
     diverse); 100 when there is no variance (identical poses) or fewer than two poses."""
@@ -55,7 +47,7 @@ def diversity(root_pos, root_quat, joints) -> float:
     n = len(root_pos)
     if n < 2:
         return 100.0
-    x = np.concatenate([root_pos, axis_angle(np.asarray(root_quat).reshape(n, 4)),
+    x = np.concatenate([root_pos, axis_angle_np(np.asarray(root_quat).reshape(n, 4)),
                         np.asarray(joints, np.float64).reshape(n, -1)], 1)
     ev = np.linalg.eigvalsh(np.cov(x, rowvar=False))
     ev = np.clip(ev, 0.0, None)
@@ -63,22 +55,6 @@ def diversity(root_pos, root_quat, joints) -> float:
     if total <= 1e-18:
         return 100.0
     return float(100.0 * ev[-1] / total)
-
-
-def record_from_verdict(verdict, *, object: str, size: float, template: str = "",
-                        root_pos=None, root_quat=None, joints=None) -> dict:
-    """A metrics record from a :class:`mjx_graspadmm.validate.Verdict` and the grasp pose."""
-    return {
-        "object": object, "size": float(size), "template": template,
-        "passed": bool(verdict.passed), "stage": verdict.stage,
-        "group_distances": dict(verdict.group_distances),
-        "contact_links": list(verdict.contact_links),
-        "ho_penetration_m": float(verdict.ho_penetration_m),
-        "hh_penetration_m": float(verdict.hh_penetration_m),
-        "root_pos": None if root_pos is None else np.asarray(root_pos, float).tolist(),
-        "root_quat": None if root_quat is None else np.asarray(root_quat, float).tolist(),
-        "joints": None if joints is None else np.asarray(joints, float).tolist(),
-    }
 
 
 def _nanmean(xs):

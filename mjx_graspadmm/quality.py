@@ -1,4 +1,4 @@
-"""Force-closure grasp-quality QP (the metric ``e``, PROTOCOL §1), batched in JAX.
+"""Force-closure grasp-quality QP (the metric ``e`` of the GraspADMM paper), batched in JAX.
 
 Problem, for one grasp with contacts i = 1..m (padded to ``m_max`` with a mask) and K
 generators per contact::
@@ -346,7 +346,7 @@ def filter_metric(points, normals, mask, center, cfg, x0=None, w_ext=None, mu=No
 
 # --------------------------------------------------------------------------- reference
 
-def _grasp_matrix_np(points, normals, center, mu, mu_t, num_edges):
+def grasp_matrix_np(points, normals, center, mu, mu_t, num_edges):
     """float64 numpy twin of :func:`grasp_matrix` (same conventions), for the reference."""
     n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     s = np.where(n[:, 2] >= 0, 1.0, -1.0)
@@ -380,7 +380,7 @@ def reference_metric(points, normals, center, mu, mu_t, lb, num_edges: int = 4, 
     points = np.asarray(points, np.float64)
     normals = np.asarray(normals, np.float64)
     center = np.asarray(center, np.float64)
-    G = _grasp_matrix_np(points, normals, center, float(mu), float(mu_t), num_edges)
+    G = grasp_matrix_np(points, normals, center, float(mu), float(mu_t), num_edges)
     m, K, _ = G.shape
     N = m * K
     A = G.reshape(N, 6).T

@@ -28,6 +28,7 @@ if "MUJOCO_GL" not in os.environ:  # must precede any MuJoCo import
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 import argparse  # noqa: E402
+import io  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -35,6 +36,7 @@ import numpy as np  # noqa: E402
 
 from mjx_graspadmm import dataset as ds  # noqa: E402
 from mjx_graspadmm.config import RENDER_BACKENDS  # noqa: E402
+from mjx_graspadmm.fileio import write_bytes_atomic  # noqa: E402
 
 
 def pick(unit: dict, n: int) -> list[int]:
@@ -106,9 +108,9 @@ def _save_png(img: np.ndarray, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.image
 
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.png")
-    matplotlib.image.imsave(tmp, img)
-    os.replace(tmp, path)
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, img, format="png")
+    write_bytes_atomic(path, buf.getvalue())
 
 
 def render_unit_mujoco(hand, unit: dict, indices, out_dir: Path, px: int = 480) -> list[Path]:
@@ -194,6 +196,26 @@ def _subdivided(v: np.ndarray, f: np.ndarray, max_edge: float):
     return trimesh.remesh.subdivide_to_size(v, f, max_edge=max_edge, max_iter=6)
 
 
+def _shaded_triangles(data, geoms, local, light):
+    """World triangles of the posed ``geoms`` ((geom, rgba) pairs; local meshes in ``local``)
+    and their Lambert-shaded colours: two lists of (F, 3, 3) and (F, 4) arrays."""
+    tris, colours = [], []
+    for g, rgba in geoms:
+        v, f = local[g]
+        if not len(f):
+            continue
+        w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+        tri = w[f]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        shade = 0.35 + 0.65 * np.abs(n @ light)
+        c = np.tile(np.asarray(rgba, float), (len(f), 1))
+        c[:, :3] *= shade[:, None]
+        tris.append(tri)
+        colours.append(c)
+    return tris, colours
+
+
 def render_unit_matplotlib(hand, unit: dict, indices, out_dir: Path, px: int = 480) -> list[Path]:
     """Pure-Python fallback (no OpenGL): the hand's and the object's collision geometry as one
     depth-sorted, Lambert-shaded ``Poly3DCollection``, same colours and viewpoint as the MuJoCo
@@ -220,20 +242,7 @@ def render_unit_matplotlib(hand, unit: dict, indices, out_dir: Path, px: int = 4
     out_dir.mkdir(parents=True, exist_ok=True)
     for i in indices:
         hp, op = fr.pose(i)
-        tris, colours = [], []
-        for g, rgba in geoms:
-            v, f = local[g]
-            if not len(f):
-                continue
-            w = v @ fr.data.geom_xmat[g].reshape(3, 3).T + fr.data.geom_xpos[g]
-            tri = w[f]
-            n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-            n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-            shade = 0.35 + 0.65 * np.abs(n @ light)
-            c = np.tile(np.asarray(rgba, float), (len(f), 1))
-            c[:, :3] *= shade[:, None]
-            tris.append(tri)
-            colours.append(c)
+        tris, colours = _shaded_triangles(fr.data, geoms, local, light)
         fig = plt.figure(figsize=(px / 100, px / 100), dpi=100)
         ax = fig.add_axes((0, 0, 1, 1), projection="3d")
         ax.computed_zorder = False  # contact points stay on top of the (one) mesh collection
@@ -310,11 +319,10 @@ def convergence_plot(units: list[dict], path: Path) -> bool:
         ax.legend(fontsize=8)
     fig.suptitle("Convergence over all attempts (median, 25-75 %)")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
+    write_bytes_atomic(path, buf.getvalue())
     return True
 
 

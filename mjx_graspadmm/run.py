@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None, refine_fn=None) -> int:
     from mjx_graspadmm import distributed
     from mjx_graspadmm.assets.hands import HandError
     from mjx_graspadmm.assets.templates import TemplateError
-    from mjx_graspadmm.pipeline import OutputError, Pipeline, PipelineError
+    from mjx_graspadmm.pipeline import Pipeline
+    from mjx_graspadmm.run_state import OutputError, PipelineError
 
     try:
         cfg = distributed.resolve(cfg)

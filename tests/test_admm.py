@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_graspadmm import admm, init
+from mjx_graspadmm import admm, gpu_filter, init
+from mjx_graspadmm.assets.pieces import inflate_hull
 from mjx_graspadmm.assets.hands import load_hand
 from mjx_graspadmm.assets.procedural import builtin_objects
 from mjx_graspadmm.assets.templates import load_templates, stack_templates
@@ -199,8 +200,8 @@ def test_gpu_contact_check_is_a_superset_of_the_cpu_one_on_fat_pieces(setup):
 
     hand, templates, _, objs, refiner = setup
     obj, c, req = _candidates(setup, "builtin_box", size=0.1, seed=4)
-    fat = [admm.inflate_hull(p, 2.5e-3) for p in obj.pieces]
-    fat_gpu = [admm.inflate_hull(p, 2.5e-3) if k else p
+    fat = [inflate_hull(p, 2.5e-3) for p in obj.pieces]
+    fat_gpu = [inflate_hull(p, 2.5e-3) if k else p
                for p, k in zip(obj.gpu_pieces, obj.gpu_piece_mask)]
     obj = dataclasses.replace(obj, pieces=tuple(fat), gpu_pieces=fat_gpu)
     out = refiner.refine(obj, c, req)
@@ -214,7 +215,7 @@ def test_gpu_contact_check_is_a_superset_of_the_cpu_one_on_fat_pieces(setup):
         touched = {hand.group_of_body(names[int(b)]) for b in pr.bodies}
         cpu_touch.append(all(groups[g] in touched for g in np.nonzero(req[i])[0]))
     cpu_touch = np.array(cpu_touch)
-    gpu_far = (out.gpu_cause & admm.GPU_GROUP_DISTANCE) > 0
+    gpu_far = (out.gpu_cause & gpu_filter.GPU_GROUP_DISTANCE) > 0
     assert not np.any(cpu_touch & gpu_far), np.nonzero(cpu_touch & gpu_far)
     assert cpu_touch.sum() >= len(cpu_touch) // 4, cpu_touch.sum()
 
@@ -240,3 +241,15 @@ def test_gpu_survivors_on_the_box_do_not_penetrate_the_cpu_pieces(setup):
     assert out.gpu_pass.sum() >= 16, out.gpu_pass.sum()
     assert depth[out.gpu_pass].max() <= CFG.validate.penetration_tolerance, depth[out.gpu_pass]
     assert np.sum(depth > 1e-3) <= 2, np.sort(depth)[-5:]
+
+
+def test_refinement_matches_the_recorded_digest(runs):
+    """Every RefineResult array of the four modes on the built-in mug is bit-identical to the
+    digest recorded before the issue-17 redesign (tests/golden.py; exact in the recorded
+    environment)."""
+    from tests import golden
+
+    _, _, res = runs
+    golden.check("admm_mug_four_modes", {
+        f"{mode}.{f.name}": getattr(r, f.name)
+        for mode, r in res.items() for f in dataclasses.fields(r)})

@@ -25,7 +25,7 @@ SCRIPT = textwrap.dedent("""
     from mjx_graspadmm.assets.procedural import builtin_object
     from mjx_graspadmm.assets.templates import load_templates, stack_templates
     from mjx_graspadmm.config import load_config
-    from mjx_graspadmm.pipeline import make_mesh
+    from mjx_graspadmm.run_config import make_mesh
     cfg = load_config(None, ["admm.iterations=4", "admm.baseline_iterations=4",
                              "init.hypotheses=256", "init.attempts=8", "init.align_steps=30"])
     hand = load_hand("allegro_right")

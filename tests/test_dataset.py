@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,6 +30,37 @@ def test_atomic_write_keeps_the_old_file_when_interrupted_before_rename(tmp_path
     (p.parent / f".f.npz.tmp-{os.getpid()}").write_bytes(b"partial")
     assert ds.remove_stale_temp_files(tmp_path) == 1
     assert sorted(x.name for x in p.parent.iterdir()) == ["f.npz"]
+
+
+def test_config_and_render_writes_use_the_swept_temp_files(tmp_path, monkeypatch):
+    """save_config and the render PNGs write through fileio: their temp files sit next to the
+    target and match the pattern remove_stale_temp_files sweeps after a kill."""
+    import fnmatch
+
+    from mjx_graspadmm import fileio, render
+    from mjx_graspadmm.config import Config, save_config
+
+    class Killed(Exception):
+        pass
+
+    temps = []
+
+    def killed(src, dst):
+        temps.append((Path(src), Path(dst)))
+        raise Killed
+
+    monkeypatch.setattr(fileio.os, "replace", killed)
+    with pytest.raises(Killed):
+        save_config(Config(), tmp_path / "config.yaml")
+    traces = ("trace_residual", "trace_metric", "trace_penetration")
+    unit = {"passed": np.array([True, False]), **{k: np.ones((3, 2)) for k in traces}}
+    with pytest.raises(Killed):
+        render.convergence_plot([unit], tmp_path / "render" / "convergence.png")
+    monkeypatch.undo()
+    assert [d.name for _, d in temps] == ["config.yaml", "convergence.png"]
+    for src, dst in temps:
+        assert src.parent == dst.parent and fnmatch.fnmatch(src.name, fileio.TEMP_GLOB), src
+        assert not src.exists()  # removed on the error; a SIGKILL would leave it to the sweep
 
 
 def test_verify_unit_rejects_truncated_and_foreign_files(tmp_path):

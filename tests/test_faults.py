@@ -47,7 +47,7 @@ def test_killed_validation_worker_costs_only_its_grasp(tmp_path, monkeypatch):
     clean = val.validate(grasps, filters=False, workers=2)
     assert [v.stage for v in clean] == ["disturbance"] * 4  # a free object with nothing holding it
 
-    original = Validator._simulate_one
+    original = Validator.simulate_one
     once = tmp_path / "died_once"
 
     def dying(self, g, i, v, pr, qp):
@@ -58,7 +58,7 @@ def test_killed_validation_worker_costs_only_its_grasp(tmp_path, monkeypatch):
             os._exit(1)
         return original(self, g, i, v, pr, qp)
 
-    monkeypatch.setattr(Validator, "_simulate_one", dying)  # the forked workers inherit it
+    monkeypatch.setattr(Validator, "simulate_one", dying)  # the forked workers inherit it
     got = val.validate(grasps, filters=False, workers=2)
     assert got[1].stage == "validate_error" and "died twice" in got[1].detail
     for i in (0, 2, 3):
@@ -76,7 +76,7 @@ def _copy(ref, dst):
 
 def test_full_disk_stops_the_run_keeps_nothing_partial_and_resume_continues(ref, tmp_path,
                                                                            monkeypatch):
-    from mjx_graspadmm.pipeline import OutputError
+    from mjx_graspadmm.run_state import OutputError
     out = _copy(ref, tmp_path / "full")
     units = sorted(ds.find_units(out))
     for p in units[1:3]:  # two object-sizes still to do

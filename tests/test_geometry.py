@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import trimesh
 
 from mjx_graspadmm import geometry as G
+from mjx_graspadmm import rotations
 from mjx_graspadmm.config import ObjectConfig
 from mjx_graspadmm.assets.objects import load_object
 from mjx_graspadmm.assets.procedural import builtin_objects
@@ -191,7 +192,7 @@ def test_no_recompile_when_swapping_objects(builtins):
 def _random_pose(rng):
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
-    return rng.normal(size=3) * 0.1, np.asarray(G.quat_to_mat(jnp.asarray(q)))
+    return rng.normal(size=3) * 0.1, np.asarray(rotations.quat_to_mat(jnp.asarray(q)))
 
 
 def _sdf_box(x, h):
@@ -237,14 +238,41 @@ def test_quaternion_roundtrip():
     q = rng.normal(size=(100, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q[q[:, 0] < 0] *= -1
-    m = G.quat_to_mat(jnp.asarray(q))
-    assert np.abs(np.asarray(G.mat_to_quat(m)) - q).max() < 1e-5
+    m = rotations.quat_to_mat(jnp.asarray(q))
+    assert np.abs(np.asarray(rotations.mat_to_quat(m)) - q).max() < 1e-5
     import mujoco
 
     for qi in q[:10]:
         ref = np.zeros(9)
         mujoco.mju_quat2Mat(ref, qi)
-        assert np.abs(np.asarray(G.quat_to_mat(jnp.asarray(qi))).ravel() - ref).max() < 1e-6
+        assert np.abs(np.asarray(rotations.quat_to_mat(jnp.asarray(qi))).ravel() - ref).max() < 1e-6
     v = rng.normal(size=(100, 3))
-    assert np.allclose(np.asarray(G.quat_rotate(jnp.asarray(q), jnp.asarray(v))),
+    assert np.allclose(np.asarray(rotations.quat_rotate(jnp.asarray(q), jnp.asarray(v))),
                        np.einsum("nij,nj->ni", np.asarray(m), v), atol=1e-5)
+
+
+def test_numpy_rotations_match_jax_and_mujoco():
+    import mujoco
+
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(20, 4))
+    v = rng.normal(size=3)
+    for a, b in zip(q[:10], q[10:]):
+        m = np.asarray(rotations.quat_to_mat(jnp.asarray(a, jnp.float32)))
+        assert np.abs(rotations.quat_to_mat_np(a) - m).max() < 1e-6
+        assert np.allclose(rotations.quat_rotate_np(a, v), rotations.quat_to_mat_np(a) @ v)
+        ab = rotations.quat_mul_np(a, b)
+        ref = np.zeros(4)
+        mujoco.mju_mulQuat(ref, a, b)
+        assert np.allclose(ab, ref)
+        inv = rotations.quat_mul_np(rotations.quat_conj_np(a), a) / np.dot(a, a)
+        assert np.allclose(inv, [1, 0, 0, 0])
+        a1, b1 = a / np.linalg.norm(a), b / np.linalg.norm(b)
+        assert np.allclose(rotations.slerp_np(a, b, 0.0), a1)
+        assert np.allclose(np.abs(np.dot(rotations.slerp_np(a, b, 1.0), b1)), 1.0)
+        half = rotations.quat_mul_np(rotations.quat_conj_np(a1), rotations.slerp_np(a, b, 0.5))
+        full = rotations.quat_mul_np(rotations.quat_conj_np(a1), b1)
+        assert rotations.quat_angle_deg_np(half) == pytest.approx(
+            rotations.quat_angle_deg_np(full) / 2, abs=1e-6)
+        aa = rotations.axis_angle_np(a)
+        assert np.linalg.norm(aa) == pytest.approx(np.radians(rotations.quat_angle_deg_np(a)))

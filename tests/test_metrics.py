@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from mjx_graspadmm import metrics
+from mjx_graspadmm import metrics, rotations
 
 
 def test_cdc_and_cln():
@@ -31,7 +31,7 @@ def test_diversity():
     quat = np.concatenate([np.cos(ang / 2), np.sin(ang / 2) * aa / ang], 1)
     div = metrics.diversity(rng.normal(0, 0.1, (n, 3)), quat, rng.normal(0, 0.1, (n, 4)))
     assert div == pytest.approx(10.0, abs=1.0)
-    assert np.allclose(metrics.axis_angle(quat[:3]), aa[:3], atol=1e-9)
+    assert np.allclose(rotations.axis_angle_np(quat[:3]), aa[:3], atol=1e-9)
 
 
 def _rec(obj, size, passed, gd=None, links=(), pd=0.0, x=0.0):

@@ -10,7 +10,8 @@ import pytest
 import trimesh
 
 from mjx_graspadmm.config import ObjectConfig
-from mjx_graspadmm.assets.objects import ObjectError, load_object, read_mesh
+from mjx_graspadmm.assets.object_inputs import ObjectError, read_mesh
+from mjx_graspadmm.assets.objects import load_object
 from mjx_graspadmm.assets.procedural import builtin_object, builtin_objects
 
 
@@ -178,7 +179,8 @@ def test_refinement_surface_follows_fat_pieces(obj_cfg):
     import jax.numpy as jnp
 
     from mjx_graspadmm import geometry
-    from mjx_graspadmm.assets.objects import UNION_SEAM, make_asset
+    from mjx_graspadmm.assets.objects import make_asset
+    from mjx_graspadmm.assets.pieces import UNION_SEAM
 
     import dataclasses
 

@@ -29,17 +29,18 @@ TINY = ["init.hypotheses=64", "init.attempts=8", "init.surface_points=32", "init
 OBJECTS = ("box", "sphere")
 
 
-def identity_refine(obj, cands, sharding=None):
-    """RefineResult-like dict of the candidates unchanged, two-step traces."""
+def identity_refine(obj, cands, required, sharding=None):
+    """The refiner protocol (mjx_graspadmm.stages): a RefineResult-like dict of the candidates
+    unchanged, two-step traces."""
     c = {k: np.asarray(getattr(cands, k)) for k in (
         "root_pos", "root_quat", "joints", "hand_points", "object_points", "object_normals",
         "mask", "body_index", "template", "metric", "penetration", "valid")}
     n = len(c["root_pos"])
     identity_refine.last_sharding = sharding
     identity_refine.last_input_sharding = getattr(cands.root_pos, "sharding", None)
-    return dict(c, gpu_pass=c.pop("valid"), traces={
-        "residual": np.zeros((2, n)), "metric": np.stack([c["metric"]] * 2),
-        "penetration": np.stack([c["penetration"]] * 2)})
+    return dict(c, gpu_pass=c.pop("valid"), residual_trace=np.zeros((2, n)),
+                metric_trace=np.stack([c["metric"]] * 2),
+                penetration_trace=np.stack([c["penetration"]] * 2))
 
 
 def builtin(names=OBJECTS):
@@ -121,6 +122,17 @@ def test_reference_run_writes_a_complete_dataset(ref):
     np.testing.assert_array_equal(u["stage"] == "gpu_filter", ~u["gpu_pass"])
 
 
+def test_reference_run_matches_the_recorded_digest(ref):
+    """Every dataset array of the reference run (built-in box and sphere, 2 sizes x 8
+    attempts: initialisation, GPU-filter stand-in, CPU validation, dataset writer) is
+    bit-identical to the digest recorded before the issue-17 redesign (tests/golden.py)."""
+    from tests import golden
+
+    golden.check("pipeline_reference_run", {
+        f"{unit}:{field}": value for unit, arrays in _units(ref).items()
+        for field, value in arrays.items()})
+
+
 def test_same_seed_is_order_independent(ref, tmp_path):
     """Objects in the other order and a run of one object alone give identical files."""
     out = tmp_path / "rev"
@@ -184,7 +196,7 @@ def test_sigkill_at_three_points_then_resume_equals_uninterrupted(ref, tmp_path)
 
 
 def test_changed_config_in_same_output_is_refused(ref, tmp_path):
-    from mjx_graspadmm.pipeline import PipelineError
+    from mjx_graspadmm.run_state import PipelineError
     out = tmp_path / "cfg"
     make_pipeline(out, objects=builtin(("box",)), extra=["objects.sizes=[0.08]"]).run()
     with pytest.raises(PipelineError, match=r"init\.attempts"):
@@ -230,7 +242,7 @@ def test_spec_not_matching_mjcf_stops_the_run(tmp_path, capsys):
 
 
 def test_missing_refiner_is_named(tmp_path, monkeypatch):
-    from mjx_graspadmm.pipeline import PipelineError
+    from mjx_graspadmm.run_state import PipelineError
     pipe = make_pipeline(tmp_path / "o", objects=builtin(("box",)), refine_fn=None)
     monkeypatch.setitem(sys.modules, "mjx_graspadmm.admm", None)  # as if admm.py were absent
     # ... also when an earlier test imported it (the package then holds it as an attribute)
@@ -264,8 +276,8 @@ def test_unreadable_object_is_recorded_and_the_run_goes_on(tmp_path, capsys):
 
 
 def test_nan_candidates_fail_alone_and_failing_batch_is_contained(tmp_path):
-    def nan_refine(obj, cands, sharding=None):
-        r = identity_refine(obj, cands)
+    def nan_refine(obj, cands, required, sharding=None):
+        r = identity_refine(obj, cands, required)
         r["root_pos"] = r["root_pos"].copy()
         r["root_pos"][[0, 3]] = np.nan
         r["gpu_pass"] = np.ones(len(r["gpu_pass"]), bool)  # the refiner's filter missed them
@@ -282,11 +294,11 @@ def test_nan_candidates_fail_alone_and_failing_batch_is_contained(tmp_path):
 
     calls = []
 
-    def flaky(obj, cands, sharding=None):
+    def flaky(obj, cands, required, sharding=None):
         calls.append(len(cands.root_pos))
         if len(calls) == 2:
             raise FloatingPointError("boom")
-        return identity_refine(obj, cands)
+        return identity_refine(obj, cands, required)
 
     out2 = tmp_path / "flaky"
     make_pipeline(out2, objects=builtin(("box",)),

@@ -102,52 +102,52 @@ def resolve_hand(hand: str) -> tuple[Path, Path]:
     return None, spec  # type: ignore[return-value]
 
 
-def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
-              spec: str | Path | None = None) -> HandAsset:
-    """Load and cross-check a hand. Either ``hand`` (see :func:`resolve_hand`) or ``spec``
-    (+ optional ``mjcf`` overriding the spec's own ``mjcf`` entry)."""
-    if hand is not None:
-        mjcf, spec = resolve_hand(hand)
-    if spec is None:
-        raise HandError("load_hand: give a hand name or a spec path")
-    spec_path = Path(spec).resolve()
+# The keys a hand spec may have (any other is a typo, reported before anything is loaded).
+SPEC_KEYS = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
+             "point_tolerance"}
+
+
+def _read_spec(spec_path: Path) -> dict:
+    """The spec mapping, with no unknown key."""
     raw = read_yaml(spec_path, HandError, "hand spec")
     if not isinstance(raw, dict):
         raise HandError(f"hand spec {spec_path}: expected a mapping")
-
-    def need(key):
-        if key not in raw:
-            raise HandError(f"hand spec {spec_path}: missing key {key!r}")
-        return raw[key]
-
-    known = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
-             "point_tolerance"}
-    unknown = set(raw) - known
+    unknown = set(raw) - SPEC_KEYS
     if unknown:
         raise HandError(f"hand spec {spec_path}: unknown keys {sorted(unknown)}")
+    return raw
 
-    if mjcf is None:
-        mjcf = spec_path.parent / str(need("mjcf"))
-    mjcf_path = Path(mjcf).resolve()
+
+def _need(raw: dict, key: str, spec_path: Path):
+    if key not in raw:
+        raise HandError(f"hand spec {spec_path}: missing key {key!r}")
+    return raw[key]
+
+
+def _compile_mjcf(mjcf_path: Path, spec_path: Path) -> mujoco.MjModel:
     if not mjcf_path.is_file():
         raise HandError(f"hand MJCF {mjcf_path}: file not found (from spec {spec_path})")
     try:
-        model = mujoco.MjModel.from_xml_path(str(mjcf_path))
+        return mujoco.MjModel.from_xml_path(str(mjcf_path))
     except Exception as exc:  # mujoco raises ValueError with the parser message
         raise HandError(f"hand MJCF {mjcf_path}: does not compile ({exc})") from exc
 
-    where = f"hand spec {spec_path} (MJCF {mjcf_path.name})"
-    body_ids = {model.body(i).name: i for i in range(1, model.nbody)}
-    root = str(need("root_body"))
+
+def _hand_bodies(model: mujoco.MjModel, body_ids: dict, root: str, where: str) -> list[str]:
+    """The bodies under ``root``, which must be a free-joint-less child of the worldbody (the
+    scenes give it their own free joint)."""
     if root not in body_ids:
         raise HandError(f"{where}: root_body {root!r} is not a body of the MJCF")
     if model.body_parentid[body_ids[root]] != 0:
         raise HandError(f"{where}: root_body {root!r} must be a direct child of the worldbody")
     if any(model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in range(model.njnt)):
         raise HandError(f"{where}: the MJCF has a free joint; remove it (scenes add their own)")
-    hand_bodies = [n for n, i in body_ids.items() if _is_descendant(model, i, body_ids[root])]
+    return [n for n, i in body_ids.items() if _is_descendant(model, i, body_ids[root])]
 
-    joints = [str(j) for j in need("joints")]
+
+def _joints(model: mujoco.MjModel, joints: list[str], where: str):
+    """(joint names, (nj, 2) ranges): the spec must list every MJCF joint, in qpos order;
+    unlimited joints get (-π, π)."""
     model_joints = [model.joint(j).name for j in range(model.njnt)]
     for j in joints:
         if j not in model_joints:
@@ -160,8 +160,10 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
     jids = [model.joint(j).id for j in joints]
     ranges = np.array([model.jnt_range[j] if model.jnt_limited[j] else (-np.pi, np.pi)
                        for j in jids], dtype=np.float64)
+    return joints, ranges
 
-    groups_raw = need("groups")
+
+def _groups(groups_raw, body_ids: dict, where: str) -> dict[str, tuple[str, ...]]:
     if not isinstance(groups_raw, dict) or not groups_raw:
         raise HandError(f"{where}: groups must be a non-empty mapping name -> [bodies]")
     groups = {}
@@ -170,35 +172,70 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
             if b not in body_ids:
                 raise HandError(f"{where}: group {g!r} names unknown body {b!r}")
         groups[str(g)] = tuple(str(b) for b in bodies)
+    return groups
 
-    tol = float(raw.get("point_tolerance", DEFAULT_POINT_TOLERANCE))
-    cands = need("contact_candidates")
+
+def _candidate(model: mujoco.MjModel, body_ids: dict, entry, tol: float, cw: str):
+    """(body, point, unit normal) of one contact candidate; the point must lie within ``tol``
+    of its body's collision geometry."""
+    if not isinstance(entry, dict) or set(entry) != {"body", "point", "normal"}:
+        raise HandError(f"{cw}: expected {{body, point, normal}}")
+    body = str(entry["body"])
+    if body not in body_ids:
+        raise HandError(f"{cw}: unknown body {body!r}")
+    p = np.asarray(entry["point"], dtype=np.float64)
+    n = np.asarray(entry["normal"], dtype=np.float64)
+    if p.shape != (3,) or n.shape != (3,) or not (np.all(np.isfinite(p))
+                                                   and np.all(np.isfinite(n))):
+        raise HandError(f"{cw}: point and normal must be 3 finite numbers")
+    if not 0.5 < np.linalg.norm(n) < 1.5:
+        raise HandError(f"{cw}: normal {n.tolist()} is not a unit vector")
+    n = n / np.linalg.norm(n)
+    dist = _distance_to_body_geoms(model, body_ids[body], p)
+    if dist is None:
+        raise HandError(f"{cw}: body {body!r} has no collision geometry")
+    if dist > tol:
+        raise HandError(f"{cw}: point {p.tolist()} is {dist * 1e3:.1f} mm from the "
+                        f"collision geometry of {body!r} (tolerance {tol * 1e3:.1f} mm)")
+    return body, p, n
+
+
+def _candidates(model: mujoco.MjModel, body_ids: dict, cands, tol: float, where: str):
+    """(names, bodies, points, normals) of the spec's contact candidates, in spec order."""
     if not isinstance(cands, dict) or not cands:
         raise HandError(f"{where}: contact_candidates must be a non-empty mapping")
     names, bodies, points, normals = [], [], [], []
     for cname, entry in cands.items():
-        cw = f"{where}: contact candidate {cname!r}"
-        if not isinstance(entry, dict) or set(entry) != {"body", "point", "normal"}:
-            raise HandError(f"{cw}: expected {{body, point, normal}}")
-        body = str(entry["body"])
-        if body not in body_ids:
-            raise HandError(f"{cw}: unknown body {body!r}")
-        p = np.asarray(entry["point"], dtype=np.float64)
-        n = np.asarray(entry["normal"], dtype=np.float64)
-        if p.shape != (3,) or n.shape != (3,) or not (np.all(np.isfinite(p))
-                                                       and np.all(np.isfinite(n))):
-            raise HandError(f"{cw}: point and normal must be 3 finite numbers")
-        if not 0.5 < np.linalg.norm(n) < 1.5:
-            raise HandError(f"{cw}: normal {n.tolist()} is not a unit vector")
-        n = n / np.linalg.norm(n)
-        dist = _distance_to_body_geoms(model, body_ids[body], p)
-        if dist is None:
-            raise HandError(f"{cw}: body {body!r} has no collision geometry")
-        if dist > tol:
-            raise HandError(f"{cw}: point {p.tolist()} is {dist * 1e3:.1f} mm from the "
-                            f"collision geometry of {body!r} (tolerance {tol * 1e3:.1f} mm)")
+        body, p, n = _candidate(model, body_ids, entry, tol,
+                                f"{where}: contact candidate {cname!r}")
         names.append(str(cname)); bodies.append(body); points.append(p); normals.append(n)
+    return names, bodies, points, normals
 
+
+def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
+              spec: str | Path | None = None) -> HandAsset:
+    """Load and cross-check a hand. Either ``hand`` (see :func:`resolve_hand`) or ``spec``
+    (+ optional ``mjcf`` overriding the spec's own ``mjcf`` entry)."""
+    if hand is not None:
+        mjcf, spec = resolve_hand(hand)
+    if spec is None:
+        raise HandError("load_hand: give a hand name or a spec path")
+    spec_path = Path(spec).resolve()
+    raw = _read_spec(spec_path)
+    if mjcf is None:
+        mjcf = spec_path.parent / str(_need(raw, "mjcf", spec_path))
+    mjcf_path = Path(mjcf).resolve()
+    model = _compile_mjcf(mjcf_path, spec_path)
+
+    where = f"hand spec {spec_path} (MJCF {mjcf_path.name})"
+    body_ids = {model.body(i).name: i for i in range(1, model.nbody)}
+    root = str(_need(raw, "root_body", spec_path))
+    hand_bodies = _hand_bodies(model, body_ids, root, where)
+    joints, ranges = _joints(model, [str(j) for j in _need(raw, "joints", spec_path)], where)
+    groups = _groups(_need(raw, "groups", spec_path), body_ids, where)
+    tol = float(raw.get("point_tolerance", DEFAULT_POINT_TOLERANCE))
+    names, bodies, points, normals = _candidates(
+        model, body_ids, _need(raw, "contact_candidates", spec_path), tol, where)
     return HandAsset(
         name=str(raw.get("name", spec_path.stem)), mjcf_path=mjcf_path, spec_path=spec_path,
         root_body=root, joint_names=tuple(joints), joint_ranges=ranges,

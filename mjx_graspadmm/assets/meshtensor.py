@@ -104,11 +104,6 @@ class MeshTensors:
         return cls(**{f.name: np.asarray(d[prefix + f.name]) for f in dataclasses.fields(cls)})
 
 
-def stack_tensors(tensors: list[MeshTensors]) -> MeshTensors:
-    """Stack several objects' tensors along a new leading axis (for vmapping over objects)."""
-    return jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *tensors)
-
-
 # ---------------------------------------------------------------------------------------------
 # mesh simplification
 # ---------------------------------------------------------------------------------------------
@@ -245,22 +240,12 @@ def _cell_lower_bounds(centers, half, h, table, tri_lo, tri_hi, fnorm, fn_dot_a,
     return lb, upper + _LB_SLACK
 
 
-def build_mesh_tensors(vertices: np.ndarray, faces: np.ndarray, *, max_faces: int,
-                       grid_resolution: int, max_faces_per_cell: int, grid_margin: float):
-    """Build :class:`MeshTensors` (scale 1) from a normalised mesh; returns (tensors, info).
-
-    Meshes with more than ``max_faces`` triangles are simplified first. ``info`` holds
-    ``num_faces``, ``simplify`` (method), ``simplify_max_deviation`` (max distance of the
-    original vertices from the simplified surface, normalised units), ``certified_margin`` and
-    ``overflow_cells`` (cells near the surface whose list was truncated).
-    """
+def _simplified_surface(v0: np.ndarray, f0: np.ndarray, F: int):
+    """The mesh within the face budget F without zero-area triangles, and the simplification
+    statistics (``simplify_max_deviation``: distance of up to 2000 seeded samples of the
+    original vertices from the simplified surface)."""
     import trimesh
 
-    F, G, K = int(max_faces), int(grid_resolution), int(max_faces_per_cell)
-    if F < K + 1:
-        raise ValueError(f"max_faces ({F}) must exceed max_faces_per_cell ({K})")
-    v0 = np.asarray(vertices, np.float64)
-    f0 = np.asarray(faces, np.int64)
     v, f, method = simplify_mesh(v0, f0, F)
     area2 = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     f = f[area2 > 1e-12]
@@ -274,17 +259,20 @@ def build_mesh_tensors(vertices: np.ndarray, faces: np.ndarray, *, max_faces: in
         info["simplify_max_deviation"] = float(dist.max())
     else:
         info["simplify_max_deviation"] = 0.0
-    fn, cn, feat = mesh_normals(v, f)
-    n = len(f)
-    tri = v[f].astype(np.float32)
-    pad = F - n
+    return v, f, info
 
+
+def _padder(pad: int):
+    """Pads a per-face array to the face budget by repeating its first row (padding triangles
+    duplicate triangle 0, so they never change a closest point)."""
     def padded(x):
         return np.concatenate([x, np.repeat(x[:1], pad, axis=0)], 0) if pad else x
-    tri_p = padded(tri)
-    table = padded(triangle_table(v[f]))
-    mask = np.arange(F) < n
+    return padded
 
+
+def _grid_cells(v: np.ndarray, G: int, grid_margin: float):
+    """The G×G×G grid over the bounding box grown by ``grid_margin``: (origin lo, cell size,
+    half cell size, cell half-diagonal h, cell centres (G³, 3) in C order)."""
     lo = v.min(0) - grid_margin
     hi = v.max(0) + grid_margin
     cell = (hi - lo) / G
@@ -292,14 +280,16 @@ def build_mesh_tensors(vertices: np.ndarray, faces: np.ndarray, *, max_faces: in
     h = float(np.linalg.norm(half))
     axes = [lo[i] + cell[i] * (np.arange(G) + 0.5) for i in range(3)]
     centers = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    return lo, cell, half, h, centers
+
+
+def _cell_candidates(centers: np.ndarray, K: int, args: tuple):
+    """Per cell: the K triangles of smallest lower bound, τ (the (K+1)-th bound) and the upper
+    bound U_C. Cells go through :func:`_cell_lower_bounds` in chunks of _CELL_CHUNK (the last
+    padded by repeating cell 0) so one compiled shape serves every grid."""
     nc = len(centers)
     ncp = -(-nc // _CELL_CHUNK) * _CELL_CHUNK
     centers_p = np.concatenate([centers, np.repeat(centers[:1], ncp - nc, 0)], 0)
-    fn_p = padded(fn)
-    args = (jnp.asarray(half, jnp.float32), jnp.float32(h), jnp.asarray(table),
-            jnp.asarray(tri_p.min(1)), jnp.asarray(tri_p.max(1)),
-            jnp.asarray(fn_p, jnp.float32),
-            jnp.asarray(np.sum(fn_p * tri_p[:, 0], -1), jnp.float32), jnp.asarray(mask))
     idx_l, tau_l, up_l = [], [], []
     rows = np.arange(_CELL_CHUNK)[:, None]
     for s in range(0, ncp, _CELL_CHUNK):
@@ -312,6 +302,40 @@ def build_mesh_tensors(vertices: np.ndarray, faces: np.ndarray, *, max_faces: in
     idx = np.concatenate(idx_l)[:nc]
     tau = np.concatenate(tau_l)[:nc]
     up = np.concatenate(up_l)[:nc]
+    return idx, tau, up
+
+
+def build_mesh_tensors(vertices: np.ndarray, faces: np.ndarray, *, max_faces: int,
+                       grid_resolution: int, max_faces_per_cell: int, grid_margin: float):
+    """Build :class:`MeshTensors` (scale 1) from a normalised mesh; returns (tensors, info,
+    (vertices, faces) of the simplified mesh).
+
+    Meshes with more than ``max_faces`` triangles are simplified first. ``info`` holds
+    ``num_faces``, ``simplify`` (method), ``simplify_max_deviation`` (max distance of the
+    original vertices from the simplified surface, normalised units), ``certified_margin`` and
+    ``overflow_cells`` (cells near the surface whose list was truncated).
+    """
+    F, G, K = int(max_faces), int(grid_resolution), int(max_faces_per_cell)
+    if F < K + 1:
+        raise ValueError(f"max_faces ({F}) must exceed max_faces_per_cell ({K})")
+    v0 = np.asarray(vertices, np.float64)
+    f0 = np.asarray(faces, np.int64)
+    v, f, info = _simplified_surface(v0, f0, F)
+    fn, cn, feat = mesh_normals(v, f)
+    n = len(f)
+    tri = v[f].astype(np.float32)
+    padded = _padder(F - n)
+    tri_p = padded(tri)
+    table = padded(triangle_table(v[f]))
+    mask = np.arange(F) < n
+
+    lo, cell, half, h, centers = _grid_cells(v, G, grid_margin)
+    fn_p = padded(fn)
+    args = (jnp.asarray(half, jnp.float32), jnp.float32(h), jnp.asarray(table),
+            jnp.asarray(tri_p.min(1)), jnp.asarray(tri_p.max(1)),
+            jnp.asarray(fn_p, jnp.float32),
+            jnp.asarray(np.sum(fn_p * tri_p[:, 0], -1), jnp.float32), jnp.asarray(mask))
+    idx, tau, up = _cell_candidates(centers, K, args)
     # padding triangles (lb = inf) in a list are replaced by the list's first entry
     idx = np.where(idx < n, idx, idx[:, :1]).astype(np.int32)
     radius = np.where(tau > up, _BIG, tau).astype(np.float32)

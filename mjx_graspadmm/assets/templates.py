@@ -112,60 +112,67 @@ def _vec3(value, source, field):
     return v
 
 
-def parse_template(raw: Mapping, hand: HandAsset, source: str) -> Template:
-    """Validate one template mapping (project format) against ``hand``."""
+# The fields of the project's template format.
+TEMPLATE_FIELDS = {"name", "category", "joints", "contacts", "required_groups"}
+
+
+def _check_fields(raw, source):
     if not isinstance(raw, Mapping):
         _fail(source, "(file)", "expected a mapping")
-    allowed = {"name", "category", "joints", "contacts", "required_groups"}
     for key in raw:
-        if key not in allowed:
-            _fail(source, key, f"unknown field (allowed: {sorted(allowed)})")
+        if key not in TEMPLATE_FIELDS:
+            _fail(source, key, f"unknown field (allowed: {sorted(TEMPLATE_FIELDS)})")
     for key in ("joints", "contacts"):
         if key not in raw:
             _fail(source, key, "missing")
-    name = str(raw.get("name", Path(source).stem))
-    category = str(raw.get("category", "fingertip"))
-    if category not in CATEGORIES:
-        _fail(source, "category", f"{category!r} is not one of {CATEGORIES}")
-    joints = np.asarray(raw["joints"], dtype=np.float64)
+
+
+def _parse_joints(value, hand: HandAsset, source) -> np.ndarray:
+    """The joint pose: one finite angle per hand joint, within its range (+ 1e-6 slack)."""
+    joints = np.asarray(value, dtype=np.float64)
     if joints.shape != (hand.num_joints,) or not np.all(np.isfinite(joints)):
         _fail(source, "joints", f"expected {hand.num_joints} finite joint angles for hand "
-              f"{hand.name}, got {np.shape(raw['joints'])}")
+              f"{hand.name}, got {np.shape(value)}")
     lo, hi = hand.joint_ranges[:, 0] - 1e-6, hand.joint_ranges[:, 1] + 1e-6
     bad = np.nonzero((joints < lo) | (joints > hi))[0]
     if len(bad):
         _fail(source, "joints", f"joint {hand.joint_names[bad[0]]} = {joints[bad[0]]:.3f} is "
               f"outside its range {hand.joint_ranges[bad[0]].tolist()}")
-    contacts = raw["contacts"]
-    if not isinstance(contacts, list) or not contacts:
-        _fail(source, "contacts", "expected a non-empty list")
-    bodies, points, normals = [], [], []
-    for i, c in enumerate(contacts):
-        field = f"contacts[{i}]"
-        if isinstance(c, Mapping) and set(c) == {"candidate"}:
-            try:
-                body, p, n = hand.candidate(str(c["candidate"]))
-            except KeyError:
-                _fail(source, field, f"unknown contact candidate {c['candidate']!r} of hand "
-                      f"{hand.name}")
-        elif isinstance(c, Mapping) and set(c) == {"body", "point", "normal"}:
-            body = str(c["body"])
-            if body not in hand.body_names:
-                _fail(source, field, f"unknown body {body!r} of hand {hand.name}")
-            p = _vec3(c["point"], source, field + ".point")
-            n = _vec3(c["normal"], source, field + ".normal")
-            if not 0.5 < np.linalg.norm(n) < 1.5:
-                _fail(source, field + ".normal", "not a unit vector")
-            n = n / np.linalg.norm(n)
-        else:
-            _fail(source, field, "expected {candidate: NAME} or {body, point, normal}")
-        bodies.append(body); points.append(p); normals.append(n)
-    contact_groups = []
+    return joints
+
+
+def _parse_contact(c, hand: HandAsset, source, field):
+    """(body, point, unit normal) of ``{candidate: NAME}`` or ``{body, point, normal}``."""
+    if isinstance(c, Mapping) and set(c) == {"candidate"}:
+        try:
+            return hand.candidate(str(c["candidate"]))
+        except KeyError:
+            _fail(source, field, f"unknown contact candidate {c['candidate']!r} of hand "
+                  f"{hand.name}")
+    if isinstance(c, Mapping) and set(c) == {"body", "point", "normal"}:
+        body = str(c["body"])
+        if body not in hand.body_names:
+            _fail(source, field, f"unknown body {body!r} of hand {hand.name}")
+        p = _vec3(c["point"], source, field + ".point")
+        n = _vec3(c["normal"], source, field + ".normal")
+        if not 0.5 < np.linalg.norm(n) < 1.5:
+            _fail(source, field + ".normal", "not a unit vector")
+        return body, p, n / np.linalg.norm(n)
+    _fail(source, field, "expected {candidate: NAME} or {body, point, normal}")
+
+
+def _groups_touched(hand: HandAsset, bodies) -> list[str]:
+    """The hand groups of ``bodies``, in first-contact order."""
+    groups = []
     for b in bodies:
         g = hand.group_of_body(b)
-        if g is not None and g not in contact_groups:
-            contact_groups.append(g)
-    required = raw.get("required_groups", contact_groups)
+        if g is not None and g not in groups:
+            groups.append(g)
+    return groups
+
+
+def _parse_required(required, hand: HandAsset, contact_groups: list[str], source):
+    """Required groups: a list of hand groups, each touched by a contact of the template."""
     if not isinstance(required, list):
         _fail(source, "required_groups", "expected a list of group names")
     for g in required:
@@ -174,9 +181,30 @@ def parse_template(raw: Mapping, hand: HandAsset, source: str) -> Template:
                   f"{sorted(hand.groups)})")
         if g not in contact_groups:
             _fail(source, "required_groups", f"group {g!r} has no contact in this template")
+    return tuple(str(g) for g in required)
+
+
+def parse_template(raw: Mapping, hand: HandAsset, source: str) -> Template:
+    """Validate one template mapping (project format) against ``hand``."""
+    _check_fields(raw, source)
+    name = str(raw.get("name", Path(source).stem))
+    category = str(raw.get("category", "fingertip"))
+    if category not in CATEGORIES:
+        _fail(source, "category", f"{category!r} is not one of {CATEGORIES}")
+    joints = _parse_joints(raw["joints"], hand, source)
+    contacts = raw["contacts"]
+    if not isinstance(contacts, list) or not contacts:
+        _fail(source, "contacts", "expected a non-empty list")
+    bodies, points, normals = [], [], []
+    for i, c in enumerate(contacts):
+        body, p, n = _parse_contact(c, hand, source, f"contacts[{i}]")
+        bodies.append(body); points.append(p); normals.append(n)
+    contact_groups = _groups_touched(hand, bodies)
+    required = _parse_required(raw.get("required_groups", contact_groups), hand,
+                               contact_groups, source)
     return Template(name=name, category=category, joints=joints, contact_bodies=tuple(bodies),
                     contact_points=np.array(points), contact_normals=np.array(normals),
-                    required_groups=tuple(str(g) for g in required), source=str(source))
+                    required_groups=required, source=str(source))
 
 
 def load_template(path: str | Path, hand: HandAsset) -> Template:
@@ -276,6 +304,59 @@ def _snap_to_body(model: mujoco.MjModel, body: int, p: np.ndarray, n: np.ndarray
     return x, float(np.linalg.norm(x - p))
 
 
+def _read_keypoints(kp_path: Path) -> dict[str, np.ndarray]:
+    """Dexonomy ``keypoint.yaml``: body -> (k, 6) rows [x, y, z, nx, ny, nz] (body frame);
+    a string value is an alias of another body's entry."""
+    keypoints_raw = yaml.safe_load(kp_path.read_text()) if kp_path.is_file() else {}
+    keypoints = {}
+    for b, v in (keypoints_raw or {}).items():
+        while isinstance(v, str):  # aliases: mf_tip: ff_tip
+            v = keypoints_raw[v]
+        keypoints[b] = np.asarray(v, dtype=np.float64).reshape(-1, 6)
+    return keypoints
+
+
+def _pose_hand(model: mujoco.MjModel, data: mujoco.MjData, hand: HandAsset, q: np.ndarray):
+    """Forward kinematics of the hand MJCF at joint pose ``q`` (root body at its MJCF pose)."""
+    data.qpos[:] = 0
+    for j, name in enumerate(hand.joint_names):
+        data.qpos[model.jnt_qposadr[model.joint(name).id]] = q[j]
+    mujoco.mj_kinematics(model, data)
+
+
+def _dexonomy_contacts(contact: Mapping, hand, model, data, keypoints, body_map, kp_path,
+                       source) -> list[dict]:
+    """Project-format contacts (body frame, snapped onto the body) of one posed annotation."""
+    contacts = []
+    for dex_body, value in contact.items():
+        body = body_map.get(dex_body, dex_body)
+        field = f"contact.{dex_body}"
+        if body not in hand.body_names:
+            _fail(source, field, f"body {body!r} is not a body of hand {hand.name} "
+                  "(give body_map)")
+        bid = model.body(body).id
+        rot = data.xmat[bid].reshape(3, 3)
+        for kind, val in _dexonomy_entries(value, source, field):
+            if kind == "kp":
+                table = keypoints.get(dex_body)
+                if table is None or not 0 <= val < len(table):
+                    _fail(source, field, f"keypoint {val} not in {kp_path}")
+                p, n = table[val, :3], table[val, 3:]
+            else:  # world frame of the hand MJCF -> body frame
+                p = rot.T @ (val[:3] - data.xpos[bid])
+                n = rot.T @ val[3:]
+            p, _ = _snap_to_body(model, bid, p, n)
+            contacts.append({"body": body, "point": p.tolist(),
+                             "normal": (n / np.linalg.norm(n)).tolist()})
+    return contacts
+
+
+def _dexonomy_category(name: str, category_of: Mapping[str, str] | None) -> str:
+    if name.startswith(("fingertip", "default")):
+        return "fingertip"
+    return {**DEXONOMY_CATEGORIES, **(category_of or {})}.get(name, "power")
+
+
 def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
                             body_map: Mapping[str, str] | None = None,
                             category_of: Mapping[str, str] | None = None) -> list[Template]:
@@ -291,12 +372,7 @@ def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
         raise TemplateError(f"template folder {folder}: no raw_anno/ inside")
     body_map = dict(body_map or {})
     kp_path = folder / "keypoint.yaml"
-    keypoints_raw = yaml.safe_load(kp_path.read_text()) if kp_path.is_file() else {}
-    keypoints = {}
-    for b, v in (keypoints_raw or {}).items():
-        while isinstance(v, str):  # aliases: mf_tip: ff_tip
-            v = keypoints_raw[v]
-        keypoints[b] = np.asarray(v, dtype=np.float64).reshape(-1, 6)
+    keypoints = _read_keypoints(kp_path)
     model = hand.model()
     data = mujoco.MjData(model)
     out = []
@@ -309,45 +385,14 @@ def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
         if q.shape != (hand.num_joints,):
             _fail(source, "qpos", f"expected {hand.num_joints} values, got {q.shape}")
         q = np.clip(q, hand.joint_ranges[:, 0], hand.joint_ranges[:, 1])
-        data.qpos[:] = 0
-        for j, name in enumerate(hand.joint_names):
-            data.qpos[model.jnt_qposadr[model.joint(name).id]] = q[j]
-        mujoco.mj_kinematics(model, data)
-        contacts = []
-        for dex_body, value in raw["contact"].items():
-            body = body_map.get(dex_body, dex_body)
-            field = f"contact.{dex_body}"
-            if body not in hand.body_names:
-                _fail(source, field, f"body {body!r} is not a body of hand {hand.name} "
-                      "(give body_map)")
-            bid = model.body(body).id
-            rot = data.xmat[bid].reshape(3, 3)
-            for kind, val in _dexonomy_entries(value, source, field):
-                if kind == "kp":
-                    table = keypoints.get(dex_body)
-                    if table is None or not 0 <= val < len(table):
-                        _fail(source, field, f"keypoint {val} not in {kp_path}")
-                    p, n = table[val, :3], table[val, 3:]
-                else:  # world frame of the hand MJCF -> body frame
-                    p = rot.T @ (val[:3] - data.xpos[bid])
-                    n = rot.T @ val[3:]
-                p, _ = _snap_to_body(model, bid, p, n)
-                contacts.append({"body": body, "point": p.tolist(),
-                                 "normal": (n / np.linalg.norm(n)).tolist()})
-        name = path.stem
-        if name.startswith(("fingertip", "default")):
-            category = "fingertip"
-        else:
-            category = {**DEXONOMY_CATEGORIES, **(category_of or {})}.get(name, "power")
-        groups = []
-        for c in contacts:
-            g = hand.group_of_body(c["body"])
-            if g is not None and g not in groups:
-                groups.append(g)
-        template = parse_template({"name": f"dexonomy_{name}", "category": category,
+        _pose_hand(model, data, hand, q)
+        contacts = _dexonomy_contacts(raw["contact"], hand, model, data, keypoints, body_map,
+                                      kp_path, source)
+        groups = _groups_touched(hand, [c["body"] for c in contacts])
+        out.append(parse_template({"name": f"dexonomy_{path.stem}",
+                                   "category": _dexonomy_category(path.stem, category_of),
                                    "joints": q.tolist(), "contacts": contacts,
-                                   "required_groups": groups}, hand, source)
-        out.append(template)
+                                   "required_groups": groups}, hand, source))
     if not out:
         raise TemplateError(f"template folder {anno_dir}: no *.yaml templates")
     return out

@@ -1,11 +1,11 @@
 """The same ADMM algorithm on CPU MuJoCo: the throughput baseline of bench/throughput.py.
 
-Per iteration, exactly the steps of ``admm._step`` (ADMM mode):
+Per iteration, exactly the steps of ``admm.admm_step`` (ADMM mode):
 
 1. object step for all B candidates at once -- the same jitted, vmapped function
    (``admm.object_step``: batched QP + closest point) on JAX's CPU backend;
 2. hand step on CPU MuJoCo (float64, the same optimisation scene with the same inflated hulls):
-   the link re-projection batched in JAX (``admm._link_closest``), then per candidate ``S``
+   the link re-projection batched in JAX (``hand_model.link_closest``), then per candidate ``S``
    substeps of ``mj_step`` with spring forces through ``mj_jac`` -- candidates split into chunks
    over a thread pool (MuJoCo's bindings release the GIL inside ``mj_step`` / ``mj_jac``; the
    Python bookkeeping between calls does not, which is what limits the scaling);
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
-from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
@@ -27,6 +26,8 @@ import mujoco
 import numpy as np
 
 from mjx_graspadmm import admm, geometry, quality
+from mjx_graspadmm.assets.pieces import inflate_hull
+from mjx_graspadmm.hand_model import link_closest
 from mjx_graspadmm.scene import build_optimisation_scene
 
 
@@ -38,8 +39,8 @@ class CpuAdmm:
         self.refiner = admm.Refiner(hand, cfg)        # its static tables (no compile here)
         st = self.refiner.static
         infl = cfg.scene.mjx_object_inflation
-        pieces = [admm.inflate_hull(p, infl) for p, real in zip(obj.gpu_pieces,
-                                                               obj.gpu_piece_mask) if real]
+        pieces = [inflate_hull(p, infl) for p, real in zip(obj.gpu_pieces, obj.gpu_piece_mask)
+                  if real]
         self.scene = build_optimisation_scene(hand, pieces, cfg.scene,
                                               cfg.objects.gpu_max_hull_vertices)
         self.m = self.scene.model
@@ -66,10 +67,7 @@ class CpuAdmm:
         self._start = jax.jit(jax.vmap(start))
         size = jnp.asarray(self.m.geom_size, jnp.float32)
 
-        def link(xpos, xmat, body_index, goal):
-            d = SimpleNamespace(geom_xpos=xpos, geom_xmat=xmat)
-            return admm._link_closest(st, SimpleNamespace(geom_size=size), d, body_index, goal)
-        self._link = jax.jit(jax.vmap(link))
+        self._link = jax.jit(jax.vmap(partial(link_closest, st, size)))
 
     def _hand_world(self, d, body_index, local):
         b = self.body_ids[body_index]
