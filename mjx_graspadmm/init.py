@@ -144,30 +144,6 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: in
     return jnp.asarray(pts, jnp.float32), jnp.asarray(normals, jnp.float32)
 
 
-def _rotation_between(a, b):
-    """Rotation matrix taking unit vector a to unit vector b (robust near ±a)."""
-    v = jnp.cross(a, b)
-    c = jnp.dot(a, b)
-    # For a ≈ -b rotate by pi about any axis orthogonal to a.
-    helper = jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0, 0]), jnp.array([0, 1.0, 0]))
-    axis_pi = geometry.safe_normalize(jnp.cross(a, helper))
-    K = jnp.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    R = jnp.eye(3) + K + K @ K / (1 + jnp.maximum(c, -1 + 1e-6))
-    R_pi = 2 * jnp.outer(axis_pi, axis_pi) - jnp.eye(3)
-    return jnp.where(c < -0.9999, R_pi, R)
-
-
-def _axis_angle(w):
-    """Rotation matrix of an axis-angle vector (differentiable at 0)."""
-    theta2 = jnp.sum(w * w)
-    theta = jnp.sqrt(theta2 + 1e-20)
-    K = jnp.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-    small = theta2 < 1e-8
-    s = jnp.where(small, 1 - theta2 / 6, jnp.sin(theta) / theta)
-    c = jnp.where(small, 0.5 - theta2 / 24, (1 - jnp.cos(theta)) / (theta2 + 1e-20))
-    return jnp.eye(3) + s * K + c * K @ K
-
-
 def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
     """Deepest penetration (m, >= 0) of the hand at template ``t`` posed at (R, trans) in the
     object frame: max over covering spheres of radius minus the centre's signed distance."""
@@ -175,35 +151,61 @@ def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
                                        frames.sphere_radius)
 
 
-@partial(jax.jit, static_argnames=("cfg", "qcfg", "num_hypotheses"))
-def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals, center,
-               key, cfg: InitConfig, qcfg: QualityConfig, num_hypotheses: int | None = None):
-    """Candidates for one object-size (see module docstring). ``tensors``: its MeshTensors
-    (scaled); ``surface_points/normals`` (S, 3) from :func:`sample_surface`; ``center`` (3,) the
-    centre of mass (metres)."""
-    H = num_hypotheses or cfg.hypotheses
+def place(frames: TemplateFrames, surface_points, surface_normals, key, rotations_per_point: int,
+          num_hypotheses: int):
+    """Step 1, H hypotheses: a template, one of its contacts (the anchor) and a surface point
+    each, the anchor's normal turned onto the point's inward normal, then turned about it by one
+    of ``rotations_per_point`` even angles. (surface point, angle) pairs cover S x R evenly;
+    templates and anchors are random. Returns (R (H, 3, 3), translation (H, 3), template (H,))."""
+    H = num_hypotheses
     S = surface_points.shape[0]
-    T, m = frames.mask.shape
-    size = tensors.scale
+    T = frames.mask.shape[0]
     k_t, k_a, k_s = jax.random.split(key, 3)
-    # (surface point, rotation) pairs cover S x R evenly; templates and anchors are random.
-    pair = jnp.arange(H) % (S * cfg.rotations)
-    s_idx = jax.random.permutation(k_s, S)[pair // cfg.rotations]
-    angle = 2 * jnp.pi * (pair % cfg.rotations) / cfg.rotations
+    pair = jnp.arange(H) % (S * rotations_per_point)
+    s_idx = jax.random.permutation(k_s, S)[pair // rotations_per_point]
+    angle = 2 * jnp.pi * (pair % rotations_per_point) / rotations_per_point
     t_idx = jax.random.randint(k_t, (H,), 0, T)
     counts = jnp.sum(frames.mask, axis=1)
     a_idx = jnp.floor(jax.random.uniform(k_a, (H,)) * counts[t_idx]).astype(jnp.int32)
 
-    def place(t, a, s, theta):
+    def one(t, a, s, theta):
         p_a, n_a = frames.points[t, a], frames.normals[t, a]
         n_s = surface_normals[s]
-        R = _axis_angle(n_s * theta) @ _rotation_between(n_a, n_s)
+        R = rotations.axis_angle_matrix(n_s * theta) @ rotations.rotation_between(n_a, n_s)
         return R, surface_points[s] - R @ p_a
 
-    R0, t0 = jax.vmap(place)(t_idx, a_idx, s_idx, angle)
+    R0, t0 = jax.vmap(one)(t_idx, a_idx, s_idx, angle)
+    return R0, t0, t_idx
+
+
+def _adam(grad_fn, params, lr: float, steps: int, b1=0.9, b2=0.999, eps=1e-8):
+    """``steps`` Adam steps (Kingma & Ba's defaults) from ``params``; non-finite gradients
+    count as 0."""
+    def step(carry, i):
+        params, mom, vel = carry
+        g = grad_fn(params)
+        g = jnp.where(jnp.isfinite(g), g, 0.0)
+        mom = b1 * mom + (1 - b1) * g
+        vel = b2 * vel + (1 - b2) * g * g
+        k = i + 1.0
+        mhat = mom / (1 - b1 ** k)
+        vhat = vel / (1 - b2 ** k)
+        return (params - lr * mhat / (jnp.sqrt(vhat) + eps), mom, vel), None
+
+    zeros = jnp.zeros_like(params)
+    (params, _, _), _ = jax.lax.scan(step, (params, zeros, zeros),
+                                     jnp.arange(steps, dtype=jnp.float32))
+    return params
+
+
+def align(tensors, frames: TemplateFrames, t_idx, R0, t0, cfg: InitConfig):
+    """Step 2: each hypothesis' rigid correction (axis-angle, translation / object size) that
+    brings its contacts onto the surface with matching normals, by ``cfg.align_steps`` Adam
+    steps of ``sum 1000 |dp / size|^2 + |dn|^2``. Returns (R (H, 3, 3), translation (H, 3))."""
+    size = tensors.scale
 
     def loss_fn(params, t, R_init, t_init):
-        R = _axis_angle(params[:3]) @ R_init
+        R = rotations.axis_angle_matrix(params[:3]) @ R_init
         trans = t_init + params[3:] * size
         q = frames.points[t] @ R.T + trans
         n = frames.normals[t] @ R.T
@@ -214,24 +216,19 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
         return jnp.sum(jnp.where(frames.mask[t], per, 0.0))
 
     grad_fn = jax.vmap(jax.grad(loss_fn), in_axes=(0, 0, 0, 0))
-    b1, b2, eps = 0.9, 0.999, 1e-8
+    zeros = jnp.zeros((t_idx.shape[0], 6), jnp.float32)
+    params = _adam(lambda p: grad_fn(p, t_idx, R0, t0), zeros, cfg.align_lr, cfg.align_steps)
+    R = jax.vmap(rotations.axis_angle_matrix)(params[:, :3]) @ R0
+    return R, t0 + params[:, 3:] * size
 
-    def adam(carry, i):
-        params, mom, vel = carry
-        g = grad_fn(params, t_idx, R0, t0)
-        g = jnp.where(jnp.isfinite(g), g, 0.0)
-        mom = b1 * mom + (1 - b1) * g
-        vel = b2 * vel + (1 - b2) * g * g
-        step = i + 1.0
-        mhat = mom / (1 - b1 ** step)
-        vhat = vel / (1 - b2 ** step)
-        return (params - cfg.align_lr * mhat / (jnp.sqrt(vhat) + eps), mom, vel), None
 
-    zeros = jnp.zeros((H, 6), jnp.float32)
-    (params, _, _), _ = jax.lax.scan(adam, (zeros, zeros, zeros),
-                                     jnp.arange(cfg.align_steps, dtype=jnp.float32))
-    R = jax.vmap(_axis_angle)(params[:, :3]) @ R0
-    trans = t0 + params[:, 3:] * size
+def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitConfig,
+           qcfg: QualityConfig) -> dict:
+    """Step 3: Dexonomy's filters per aligned hypothesis -- mean contact distance, normal
+    misalignment, covering-sphere penetration and the force-closure metric (filter friction,
+    a short cold-start QP budget against the loose ``cfg.qp_threshold``) -- with the closest
+    surface points and normals, ``valid`` and a ranking ``loss``. Arrays of leading axis H."""
+    size = tensors.scale
 
     def evaluate(R, trans, t):
         mask = frames.mask[t]
@@ -242,7 +239,6 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
         dist = jnp.sum(jnp.where(mask, hit.distance, 0.0)) / cnt
         misalign = jnp.sum(jnp.where(mask, 1.0 - jnp.sum(n * hit.normal, -1), 0.0)) / cnt
         depth = approximate_penetration(tensors, frames, t, R, trans)
-        # A loose screen (threshold cfg.qp_threshold), so a short cold-start budget suffices.
         e, _ = quality.metric(hit.point, hit.normal, mask, center, qcfg.filter_mu,
                               qcfg.filter_mu_t, qcfg.filter_lb, cfg.qp_iterations,
                               qcfg.num_edges)
@@ -252,19 +248,24 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     # Chunked: each hypothesis queries ~150 covering spheres x 256 candidate triangles, which
     # vmapped over 8,192 hypotheses at once would materialise ~28 GB.
     obj_p, obj_n, per_contact, dist, misalign, depth, e = jax.lax.map(
-        lambda args: evaluate(*args), (R, trans, t_idx), batch_size=min(H, 512))
+        lambda args: evaluate(*args), (R, trans, t_idx), batch_size=min(R.shape[0], 512))
     sane = jnp.all(jnp.isfinite(R), axis=(1, 2)) & jnp.all(jnp.isfinite(trans), axis=1)
     aligned = (dist <= cfg.max_alignment_distance) & (misalign <= cfg.max_normal_misalignment)
     free = depth <= cfg.max_penetration
     stable = e <= cfg.qp_threshold
-    valid = sane & aligned & free & stable
     loss = jnp.where(sane, dist / size + misalign + depth / size, jnp.inf)
-    loss = jnp.where(jnp.isfinite(loss), loss, jnp.inf)
+    return {"object_points": obj_p, "object_normals": obj_n, "contact_distance": per_contact,
+            "align_distance": dist, "penetration": depth, "metric": e,
+            "valid": sane & aligned & free & stable,
+            "loss": jnp.where(jnp.isfinite(loss), loss, jnp.inf)}
 
-    # Farthest-point selection over (root position / size, 0.1 * rotation) among valid ones,
-    # then the lowest-loss rejected hypotheses for any remaining slots.
+
+def select(R, trans, valid, loss, size, count: int):
+    """Step 4: ``count`` hypothesis indices, farthest-point selection over (root position /
+    size, 0.1 * rotation) among the valid ones from the lowest-loss valid one, then the
+    lowest-loss rejected hypotheses for any remaining slots."""
+    H = R.shape[0]
     feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
-    N = cfg.attempts
     first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
 
     def fps(carry, _):
@@ -277,19 +278,33 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
         return (mind, chosen_mask.at[pick].set(True), pick), pick
 
     init_mask = jnp.zeros(H, bool).at[first].set(True)
-    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first), None, length=N - 1)
-    sel = jnp.concatenate([first[None], picks])
+    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first), None,
+                            length=count - 1)
+    return jnp.concatenate([first[None], picks])
 
-    quat = rotations.mat_to_quat(R[sel])
+
+@partial(jax.jit, static_argnames=("cfg", "qcfg", "num_hypotheses"))
+def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals, center,
+               key, cfg: InitConfig, qcfg: QualityConfig, num_hypotheses: int | None = None):
+    """Candidates for one object-size: place -> align -> screen -> select (see the module
+    docstring). ``tensors``: its MeshTensors (scaled); ``surface_points/normals`` (S, 3) from
+    :func:`sample_surface`; ``center`` (3,) the centre of mass (metres)."""
+    H = num_hypotheses or cfg.hypotheses
+    m = frames.mask.shape[1]
+    N = cfg.attempts
+    R0, t0, t_idx = place(frames, surface_points, surface_normals, key, cfg.rotations, H)
+    R, trans = align(tensors, frames, t_idx, R0, t0, cfg)
+    s = screen(tensors, frames, R, trans, t_idx, center, cfg, qcfg)
+    sel = select(R, trans, s["valid"], s["loss"], tensors.scale, N)
     t_sel = t_idx[sel]
     return Candidates(
-        root_pos=trans[sel], root_quat=quat, joints=frames.joints[t_sel],
-        body_index=frames.body_index[t_sel],
+        root_pos=trans[sel], root_quat=rotations.mat_to_quat(R[sel]),
+        joints=frames.joints[t_sel], body_index=frames.body_index[t_sel],
         hand_points=jnp.zeros((N, m, 3)),  # filled by with_hand_points (static per template)
-        object_points=obj_p[sel], object_normals=obj_n[sel], mask=frames.mask[t_sel],
-        template=t_sel, valid=valid[sel], contact_distance=per_contact[sel],
-        align_distance=dist[sel], penetration=depth[sel],
-        metric=e[sel])
+        object_points=s["object_points"][sel], object_normals=s["object_normals"][sel],
+        mask=frames.mask[t_sel], template=t_sel, valid=s["valid"][sel],
+        contact_distance=s["contact_distance"][sel], align_distance=s["align_distance"][sel],
+        penetration=s["penetration"][sel], metric=s["metric"][sel])
 
 
 def with_hand_points(cands: Candidates, templates: TemplateSet) -> Candidates:

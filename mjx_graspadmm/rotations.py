@@ -3,7 +3,8 @@
 Two families, never mixed:
 
 - JAX (float32, pure, jit/vmap friendly, normalise their input where noted):
-  :func:`quat_to_mat`, :func:`mat_to_quat`, :func:`quat_mul`, :func:`quat_rotate`.
+  :func:`quat_to_mat`, :func:`mat_to_quat`, :func:`quat_mul`, :func:`quat_rotate`,
+  :func:`rotation_between`, :func:`axis_angle_matrix`.
 - numpy (float64, CPU side: validation, peer files, export, metrics), suffix ``_np``:
   :func:`quat_angle_deg_np`, :func:`slerp_np`, :func:`quat_conj_np`, :func:`quat_mul_np`,
   :func:`quat_rotate_np`, :func:`quat_to_mat_np`, :func:`axis_angle_np`.
@@ -70,6 +71,30 @@ def quat_mul(a, b):
 def quat_rotate(q, v):
     """Rotate vectors v (..., 3) by wxyz quaternions q (..., 4)."""
     return jnp.einsum("...ij,...j->...i", quat_to_mat(q), v)
+
+
+def rotation_between(a, b):
+    """Rotation matrix taking unit vector a to unit vector b (robust near ±a)."""
+    v = jnp.cross(a, b)
+    c = jnp.dot(a, b)
+    # For a ≈ -b rotate by pi about any axis orthogonal to a.
+    helper = jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0, 0]), jnp.array([0, 1.0, 0]))
+    axis_pi = safe_normalize(jnp.cross(a, helper))
+    K = jnp.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    R = jnp.eye(3) + K + K @ K / (1 + jnp.maximum(c, -1 + 1e-6))
+    R_pi = 2 * jnp.outer(axis_pi, axis_pi) - jnp.eye(3)
+    return jnp.where(c < -0.9999, R_pi, R)
+
+
+def axis_angle_matrix(w):
+    """Rotation matrix of an axis-angle vector (differentiable at 0)."""
+    theta2 = jnp.sum(w * w)
+    theta = jnp.sqrt(theta2 + 1e-20)
+    K = jnp.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    small = theta2 < 1e-8
+    s = jnp.where(small, 1 - theta2 / 6, jnp.sin(theta) / theta)
+    c = jnp.where(small, 0.5 - theta2 / 24, (1 - jnp.cos(theta)) / (theta2 + 1e-20))
+    return jnp.eye(3) + s * K + c * K @ K
 
 
 # ---------------------------------------------------------------------------------------------
