@@ -93,20 +93,29 @@ class SceneConfig:
     evaluation scene (DexGraspBench: timestep 0.004 s, kp 5, friction 0.6 / 0.02, object
     0.1 kg)."""
 
+    # Optimisation-scene timestep (s), Dexonomy's.
     opt_timestep: float = 0.002
+    # Torque scale of the soft weld holding the hand root to its mocap body (Dexonomy).
     opt_weld_torquescale: float = 10.0
     # Dexonomy's optimisation weld is deliberately loose (solimp d0 0.01 .. dmax 0.095 over a
     # 1 m width), so the spring forces can move the wrist as well as the fingers.
     opt_weld_solimp: tuple[float, float, float, float, float] = (0.01, 0.095, 1.0, 0.5, 2.0)
+    # Position-actuator gain and joint-limit margin (rad) of the optimisation scene (Dexonomy).
     opt_kp: float = 5.0
     joint_margin: float = 0.1
+    # Contact softness of the optimisation scene, set on the hand geoms, the object pieces
+    # (MuJoCo averages the two sides) and the joint limits, as Dexonomy does.
     hand_solref: tuple[float, float] = (0.005, 1.0)
     hand_solimp: tuple[float, float, float, float, float] = (0.9, 0.99, 0.001, 0.5, 2.0)
+    # DexGraspBench's evaluation scene: timestep (s), actuator gain, noslip iterations,
+    # impedance ratio of the elliptic cones, and the solimp of the hand-root weld.
     eval_timestep: float = 0.004
     eval_kp: float = 5.0
     eval_noslip_iterations: int = 2
     eval_impratio: float = 10.0
     eval_weld_solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    # Object mass in evaluation (kg) and its sliding / torsional friction (DexGraspBench; the
+    # paper's hard variant lowers the friction to 0.5 ... 0.1 with no torsion).
     object_mass: float = 0.1
     friction: float = 0.6
     torsional_friction: float = 0.02
@@ -121,7 +130,7 @@ class SceneConfig:
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).
     mjx_impl: str = "jax"
     # MJX has no mesh margins: the object's collision hulls are inflated by this much (m) so
-    # the soft contacts settle just outside the real pieces (see admm.inflate_hull).
+    # the soft contacts settle just outside the real pieces (see assets.pieces.inflate_hull).
     mjx_object_inflation: float = 1e-3
     # MJX's capsule-mesh collider tests only the face of best support and the edges in front
     # of it, so a capsule over a vertex, or over a sliver face's neighbour, gets no contact:

@@ -101,35 +101,23 @@ def closest_on_triangle(p, a, b, c):
     v_f = _safe_div(vb, denom)
     w_f = _safe_div(vc, denom)
     u, v, w, reg = 1.0 - v_f - w_f, v_f, w_f, jnp.full(d1.shape, FACE, jnp.int32)
-    # edge bc
-    e1 = d4 - d3
-    e2 = d5 - d6
+    e1, e2 = d4 - d3, d5 - d6
     t_bc = _safe_div(e1, e1 + e2)
-    m = (va <= 0) & (e1 >= 0) & (e2 >= 0)
-    u, v, w = jnp.where(m, zero, u), jnp.where(m, 1.0 - t_bc, v), jnp.where(m, t_bc, w)
-    reg = jnp.where(m, EDGE_BC, reg)
-    # edge ca
     t_ac = _safe_div(d2, d2 - d6)
-    m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-    u, v, w = jnp.where(m, 1.0 - t_ac, u), jnp.where(m, zero, v), jnp.where(m, t_ac, w)
-    reg = jnp.where(m, EDGE_CA, reg)
-    # vertex c
-    m = (d6 >= 0) & (d5 <= d6)
-    u, v, w = jnp.where(m, zero, u), jnp.where(m, zero, v), jnp.where(m, one, w)
-    reg = jnp.where(m, VERT_C, reg)
-    # edge ab
     t_ab = _safe_div(d1, d1 - d3)
-    m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-    u, v, w = jnp.where(m, 1.0 - t_ab, u), jnp.where(m, t_ab, v), jnp.where(m, zero, w)
-    reg = jnp.where(m, EDGE_AB, reg)
-    # vertex b
-    m = (d3 >= 0) & (d4 <= d3)
-    u, v, w = jnp.where(m, zero, u), jnp.where(m, one, v), jnp.where(m, zero, w)
-    reg = jnp.where(m, VERT_B, reg)
-    # vertex a
-    m = (d1 <= 0) & (d2 <= 0)
-    u, v, w = jnp.where(m, one, u), jnp.where(m, zero, v), jnp.where(m, zero, w)
-    reg = jnp.where(m, VERT_A, reg)
+    # Voronoi regions outside the face, in Ericson's order (a later region wins where two
+    # tests overlap on degenerate triangles): (region, test, barycentric weights there).
+    regions = (
+        (EDGE_BC, (va <= 0) & (e1 >= 0) & (e2 >= 0), (zero, 1.0 - t_bc, t_bc)),
+        (EDGE_CA, (vb <= 0) & (d2 >= 0) & (d6 <= 0), (1.0 - t_ac, zero, t_ac)),
+        (VERT_C, (d6 >= 0) & (d5 <= d6), (zero, zero, one)),
+        (EDGE_AB, (vc <= 0) & (d1 >= 0) & (d3 <= 0), (1.0 - t_ab, t_ab, zero)),
+        (VERT_B, (d3 >= 0) & (d4 <= d3), (zero, one, zero)),
+        (VERT_A, (d1 <= 0) & (d2 <= 0), (one, zero, zero)),
+    )
+    for code, m, (ur, vr, wr) in regions:
+        u, v, w = jnp.where(m, ur, u), jnp.where(m, vr, v), jnp.where(m, wr, w)
+        reg = jnp.where(m, code, reg)
 
     offset = v[..., None] * ab + w[..., None] * ac
     return offset, jnp.stack([u, v, w], axis=-1), reg

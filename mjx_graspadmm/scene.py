@@ -1,4 +1,5 @@
-"""MjSpec scene builders: the optimisation scene (PROTOCOL §3) and the evaluation scene (§5).
+"""MjSpec scene builders: the optimisation scene (Dexonomy's refinement) and the evaluation
+scene (DexGraspBench's).
 
 Both scenes hold one hand (its MJCF, visual-only geoms stripped, a free joint on the root body
 held by a weld to a mocap body, one position actuator per spec joint) and one object made of
@@ -204,16 +205,26 @@ def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
                  object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int))
 
 
-def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg: SceneConfig,
-                             max_hull_vertices: int = 32) -> Scene:
-    """PROTOCOL §3 scene; ``pieces`` are convex-piece vertices (metres, object frame)."""
-    spec = _hand_spec(hand, kp=cfg.opt_kp, joint_margin=cfg.joint_margin)
-    spec.modelname = f"opt_{hand.name}"
+def _scene_spec(hand: HandAsset, name: str, kp: float, joint_margin: float | None,
+                timestep: float, cone) -> mujoco.MjSpec:
+    """The hand's spec (:func:`_hand_spec`) with the options both scenes share: implicit-fast
+    integration and no gravity, as in Dexonomy's and DexGraspBench's scenes."""
+    spec = _hand_spec(hand, kp=kp, joint_margin=joint_margin)
+    spec.modelname = name
     opt = spec.option
-    opt.timestep = cfg.opt_timestep
+    opt.timestep = timestep
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     opt.gravity = [0.0, 0.0, 0.0]
-    opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    opt.cone = cone
+    return spec
+
+
+def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg: SceneConfig,
+                             max_hull_vertices: int = 32) -> Scene:
+    """The refinement scene (Dexonomy's optimisation scene): stiff contacts and joint limits,
+    pyramidal cones, condim 1; ``pieces`` are convex-piece vertices (metres, object frame)."""
+    spec = _scene_spec(hand, f"opt_{hand.name}", cfg.opt_kp, cfg.joint_margin, cfg.opt_timestep,
+                       mujoco.mjtCone.mjCONE_PYRAMIDAL)
     for geom in spec.geoms:
         geom.contype, geom.conaffinity, geom.condim = 1, 0, 1
         geom.solref = list(cfg.hand_solref)
@@ -244,16 +255,13 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
                            cfg: SceneConfig, max_hull_vertices: int = 64,
                            friction: float | None = None,
                            torsional_friction: float | None = None) -> Scene:
-    """PROTOCOL §5 scene: object on a free joint with mass ``cfg.object_mass`` at ``com``."""
+    """The evaluation scene (DexGraspBench's): elliptic cones, noslip, condim 4, the object on
+    a free joint with mass ``cfg.object_mass`` at ``com``."""
     mu = cfg.friction if friction is None else friction
     mu_t = cfg.torsional_friction if torsional_friction is None else torsional_friction
-    spec = _hand_spec(hand, kp=cfg.eval_kp, joint_margin=None)
-    spec.modelname = f"eval_{hand.name}"
+    spec = _scene_spec(hand, f"eval_{hand.name}", cfg.eval_kp, None, cfg.eval_timestep,
+                       mujoco.mjtCone.mjCONE_ELLIPTIC)
     opt = spec.option
-    opt.timestep = cfg.eval_timestep
-    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    opt.gravity = [0.0, 0.0, 0.0]
-    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.noslip_iterations = cfg.eval_noslip_iterations
     opt.impratio = cfg.eval_impratio
     friction3 = [mu, mu_t, 1e-4]

@@ -29,3 +29,13 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"reference data not found at {SHARED_DATA}")
     return SHARED_DATA
+
+
+def pose_models(q, *pairs) -> None:
+    """Set ``qpos = q`` on every ``(MjModel, MjData)`` pair and run forward kinematics, so two
+    models of one hand can be compared frame by frame."""
+    import mujoco
+
+    for m, d in pairs:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)

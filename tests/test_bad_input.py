@@ -18,52 +18,110 @@ from tests.test_pipeline import TINY, identity_refine
 
 # One bad value per key: below its range, a wrong type, a non-finite number, a value outside
 # its allowed list. Keys that accept any string are listed in FREE_TEXT instead.
-BAD_VALUE = {
-    "objects.sizes": "[0.1, 0.1]", "objects.num_pieces": "0",
-    "objects.gpu_max_hull_vertices": "3", "objects.cpu_max_hull_vertices": "2",
-    "objects.max_faces": "0", "objects.grid_resolution": "0", "objects.max_faces_per_cell": "-1",
-    "objects.grid_margin": "-0.1", "objects.coacd_threshold": "0", "objects.surface": "voxels",
-    "objects.surface_tolerance": "-1",
-    "quality.num_edges": "6", "quality.loop_mu": "-0.1", "quality.loop_mu_t": "inf",
-    "quality.loop_lb": "-0.01", "quality.loop_iterations": "0",
-    "quality.loop_warmup_iterations": "-1", "quality.filter_mu": "-0.6",
-    "quality.filter_mu_t": "-1", "quality.filter_lb": "nan", "quality.filter_iterations": "0",
-    "quality.filter_warmup_iterations": "-5", "quality.filter_threshold": "-1",
-    "scene.opt_timestep": "0", "scene.opt_weld_torquescale": "0",
-    "scene.opt_weld_solimp": "[0.01, 1.5, 1.0, 0.5, 2.0]", "scene.opt_kp": "-5",
-    "scene.joint_margin": "-0.1", "scene.hand_solref": "[0, 1]",
-    "scene.hand_solimp": "[0.9, 0.99, 0.001, 0.5, 0.5]", "scene.eval_timestep": "inf",
-    "scene.eval_kp": "0", "scene.eval_noslip_iterations": "-2", "scene.eval_impratio": "0",
-    "scene.eval_weld_solimp": "[0.9, 0.95, -1, 0.5, 2]", "scene.object_mass": "0",
-    "scene.friction": "-0.6", "scene.torsional_friction": "-0.02",
-    "scene.mjx_max_geom_pairs": "-1", "scene.mjx_max_contact_points": "0",
-    "scene.mjx_impl": "cuda", "scene.mjx_object_inflation": "-1e-3",
-    "scene.mjx_capsule_spheres": "-0.005",
-    "init.surface_points": "0", "init.rotations": "0", "init.hypotheses": "-8",
-    "init.align_steps": "-1", "init.align_lr": "0", "init.attempts": "0",
-    "init.max_alignment_distance": "-0.005", "init.max_normal_misalignment": "-1",
-    "init.max_penetration": "inf", "init.qp_threshold": "-1", "init.qp_iterations": "0",
-    "admm.mode": "magic", "admm.iterations": "0", "admm.rho": "-1", "admm.step_size": "inf",
-    "admm.substeps": "0", "admm.spring_k": "0", "admm.annealing": "3",
-    "admm.lambda_reset": "0", "admm.contact_distance": "-1e-3", "admm.baseline_normal_k": "-500",
-    "admm.baseline_tangential_k": "-1", "admm.baseline_iterations": "0",
-    "admm.baseline_tolerance": "-1e-4", "admm.batch_size": "0",
-    "admm.gpu_max_penetration": "-1", "admm.gpu_max_sphere_penetration": "nan",
-    "validate.contact_tolerance": "-2e-3", "validate.disturbance_force": "-1",
-    "validate.disturbance_duration": "0", "validate.max_translation": "0",
-    "validate.max_rotation_deg": "-5", "validate.squeeze_gain": "-10",
-    "validate.pregrasp_margin": "0", "validate.pregrasp_steps": "0",
-    "validate.pregrasp_waypoints": "0", "validate.workers": "-1",
-    "validate.penetration_tolerance": "-1e-4", "validate.joint_limit_tolerance": "inf",
-    "validate.pregrasp_substeps": "0", "validate.approach_steps": "0",
-    "validate.approach_waypoints": "0", "validate.check_every": "0",
-    "validate.borderline_band": "0.5", "validate.max_qp_contacts": "0",
-    "validate.external_max_penetration": "-1",
-    "run.objects": "''", "run.hand": "''", "run.output": "''", "run.seed": "-1",
-    "run.devices": "-1", "run.log_level": "LOUD", "run.scale": "huge", "run.overlap": "sometimes",
-    "run.progress": "2", "run.render": "-1", "run.render_backend": "opengl",
-    "run.num_processes": "1.5", "run.process_id": "one",
-}
+BAD_VALUE = dict(line.split(None, 1) for line in """
+objects.sizes                      [0.1, 0.1]
+objects.num_pieces                 0
+objects.gpu_max_hull_vertices      3
+objects.cpu_max_hull_vertices      2
+objects.max_faces                  0
+objects.grid_resolution            0
+objects.max_faces_per_cell         -1
+objects.grid_margin                -0.1
+objects.coacd_threshold            0
+objects.surface                    voxels
+objects.surface_tolerance          -1
+quality.num_edges                  6
+quality.loop_mu                    -0.1
+quality.loop_mu_t                  inf
+quality.loop_lb                    -0.01
+quality.loop_iterations            0
+quality.loop_warmup_iterations     -1
+quality.filter_mu                  -0.6
+quality.filter_mu_t                -1
+quality.filter_lb                  nan
+quality.filter_iterations          0
+quality.filter_warmup_iterations   -5
+quality.filter_threshold           -1
+scene.opt_timestep                 0
+scene.opt_weld_torquescale         0
+scene.opt_weld_solimp              [0.01, 1.5, 1.0, 0.5, 2.0]
+scene.opt_kp                       -5
+scene.joint_margin                 -0.1
+scene.hand_solref                  [0, 1]
+scene.hand_solimp                  [0.9, 0.99, 0.001, 0.5, 0.5]
+scene.eval_timestep                inf
+scene.eval_kp                      0
+scene.eval_noslip_iterations       -2
+scene.eval_impratio                0
+scene.eval_weld_solimp             [0.9, 0.95, -1, 0.5, 2]
+scene.object_mass                  0
+scene.friction                     -0.6
+scene.torsional_friction           -0.02
+scene.mjx_max_geom_pairs           -1
+scene.mjx_max_contact_points       0
+scene.mjx_impl                     cuda
+scene.mjx_object_inflation         -1e-3
+scene.mjx_capsule_spheres          -0.005
+init.surface_points                0
+init.rotations                     0
+init.hypotheses                    -8
+init.align_steps                   -1
+init.align_lr                      0
+init.attempts                      0
+init.max_alignment_distance        -0.005
+init.max_normal_misalignment       -1
+init.max_penetration               inf
+init.qp_threshold                  -1
+init.qp_iterations                 0
+admm.mode                          magic
+admm.iterations                    0
+admm.rho                           -1
+admm.step_size                     inf
+admm.substeps                      0
+admm.spring_k                      0
+admm.annealing                     3
+admm.lambda_reset                  0
+admm.contact_distance              -1e-3
+admm.baseline_normal_k             -500
+admm.baseline_tangential_k         -1
+admm.baseline_iterations           0
+admm.baseline_tolerance            -1e-4
+admm.batch_size                    0
+admm.gpu_max_penetration           -1
+admm.gpu_max_sphere_penetration    nan
+validate.contact_tolerance         -2e-3
+validate.disturbance_force         -1
+validate.disturbance_duration      0
+validate.max_translation           0
+validate.max_rotation_deg          -5
+validate.squeeze_gain              -10
+validate.pregrasp_margin           0
+validate.pregrasp_steps            0
+validate.pregrasp_waypoints        0
+validate.workers                   -1
+validate.penetration_tolerance     -1e-4
+validate.joint_limit_tolerance     inf
+validate.pregrasp_substeps         0
+validate.approach_steps            0
+validate.approach_waypoints        0
+validate.check_every               0
+validate.borderline_band           0.5
+validate.max_qp_contacts           0
+validate.external_max_penetration  -1
+run.objects                        ''
+run.hand                           ''
+run.output                         ''
+run.seed                           -1
+run.devices                        -1
+run.log_level                      LOUD
+run.scale                          huge
+run.overlap                        sometimes
+run.progress                       2
+run.render                         -1
+run.render_backend                 opengl
+run.num_processes                  1.5
+run.process_id                     one
+""".strip().splitlines())
 FREE_TEXT = {"objects.cache_dir", "run.templates", "run.coordinator"}
 
 # Bad combinations of valid values (the issue's cases): (overrides, names in the message).

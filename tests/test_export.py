@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mjx_graspadmm import dataset as ds, export, grasp_io
+from tests.conftest import pose_models
 from tests.test_pipeline import reference_run
 
 MENAGERIE_ALLEGRO = "hands/wonik_allegro/right_hand.xml"
@@ -68,10 +69,7 @@ def test_exported_allegro_grasps_replay_in_menagerie_within_1mm(ref, tmp_path, s
     for p in paths:
         d = np.load(p, allow_pickle=True).item()
         q = d["grasp_qpos"][0]
-        md.qpos[:] = q
-        od.qpos[:] = q
-        mujoco.mj_kinematics(mm, md)
-        mujoco.mj_kinematics(om, od)
+        pose_models(q, (mm, md), (om, od))
         for t in TIPS:
             worst_tip = max(worst_tip, np.linalg.norm(md.body(t).xpos - od.body(t).xpos))
         # The file's world contact points = the Menagerie link frames applied to the

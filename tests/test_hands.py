@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from mjx_graspadmm.assets.hands import HANDS_DIR, HandError, load_hand
+from tests.conftest import pose_models
 
 MENAGERIE_ALLEGRO = "hands/wonik_allegro/right_hand.xml"
 
@@ -54,10 +55,7 @@ def test_forward_kinematics_match_menagerie_within_1mm(allegro, shared_data):
     worst = 0.0
     for _ in range(200):
         q = rng.uniform(ours.jnt_range[:, 0], ours.jnt_range[:, 1])
-        d.qpos[:] = q
-        dr.qpos[:] = q
-        mujoco.mj_kinematics(ours, d)
-        mujoco.mj_kinematics(ref, dr)
+        pose_models(q, (ours, d), (ref, dr))
         for n in names:
             worst = max(worst, np.linalg.norm(d.body(n).xpos - dr.body(n).xpos))
             # orientation of each frame too (rotation matrices agree)
