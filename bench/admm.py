@@ -30,7 +30,7 @@ from mjx_graspadmm import admm, geometry, quality  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=None)
     ap.add_argument("--iterations", type=int, default=50)
@@ -40,62 +40,81 @@ def main(argv=None):
                     help="config overrides (e.g. objects.gpu_max_hull_vertices=64)")
     ap.add_argument("--label", default="",
                     help="figures go under <backend>.<label>.* (default: <backend>.*)")
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def time_refinement(refiner, obj, cands, req, repeats):
+    """(compile + first run seconds, median seconds of ``repeats`` runs, last result)."""
+    t0 = time.perf_counter()
+    refiner.refine(obj, cands, req)
+    compile_s = time.perf_counter() - t0
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = refiner.refine(obj, cands, req)
+        ts.append(time.perf_counter() - t0)
+    return compile_s, float(np.median(ts)), res
+
+
+def stage_kernels(cfg, case, mx, substeps):
+    """The jitted, vmapped stages alone: (QP gradient, surface projection, ``substeps`` of
+    mjx.step) over a batch."""
+    tensors, com, q = case.tensors, case.com, cfg.quality
+
+    @jax.jit
+    def qp(p, n, m):
+        def one(p, n, m):
+            return jax.grad(lambda p: quality.metric_squared(
+                p, n, m, com, q.loop_mu, q.loop_mu_t, q.loop_lb, q.loop_iterations,
+                q.num_edges)[0])(p)
+        return jax.vmap(one)(p, n, m)
+
+    proj = jax.jit(lambda p: geometry.closest_point(tensors, p).point)
+
+    @jax.jit
+    def steps(qpos):
+        def one(qp_):
+            d = mjx.make_data(mx).replace(qpos=qp_)
+            d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
+                                length=substeps)
+            return d.qpos
+        return jax.vmap(one)(qpos)
+    return qp, proj, steps
+
+
+def stage_times(cfg, case, refiner, mx, cands, B, args):
+    """Seconds per refinement of B candidates in QP, projection and mjx.step: each stage timed
+    alone at the same batch, scaled by its calls per refinement."""
+    pts = jnp.asarray(cands.object_points)
+    nrm = jnp.asarray(cands.object_normals)
+    mask = jnp.asarray(cands.mask)
+    qp, proj, steps = stage_kernels(cfg, case, mx, args.substeps)
+    qpos = np.tile(refiner.scene.qpos_for(np.array([0.2, 0, 0]), np.array([1.0, 0, 0, 0]),
+                                          np.zeros(16)), (B, 1))
+    K = args.iterations
+    t_qp = median_time(qp, pts, nrm, mask) * 2 * K          # object step + trace
+    t_proj = median_time(proj, pts) * 2 * K                  # gradient + re-projection
+    t_step = median_time(steps, jnp.asarray(qpos, jnp.float32)) * K
+    return t_qp, t_proj, t_step
+
+
+def main(argv=None):
+    args = parse_args(argv)
     backend = jax.default_backend()
     batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
                              f"admm.substeps={args.substeps}", *args.set])
     case = mug_case(cfg)
-    hand, templates, obj, tensors, com = (case.hand, case.templates, case.obj, case.tensors,
-                                          case.com)
     base = case.initialise(jax.random.PRNGKey(0))
-    refiner = admm.Refiner(hand, cfg)
-    mx = refiner.model_for(obj)
+    refiner = admm.Refiner(case.hand, cfg)
+    mx = refiner.model_for(case.obj)
     by_batch, splits = {}, {}
     for B in batches:
         cands = tile(base, B)
-        req = templates.required[np.asarray(cands.template)]
-        t0 = time.perf_counter()
-        refiner.refine(obj, cands, req)
-        compile_s = time.perf_counter() - t0
-        ts = []
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            res = refiner.refine(obj, cands, req)
-            ts.append(time.perf_counter() - t0)
-        total = float(np.median(ts))
+        req = case.templates.required[np.asarray(cands.template)]
+        compile_s, total, res = time_refinement(refiner, case.obj, cands, req, args.repeats)
         by_batch[str(B)] = B / total
-        # stage timings at the same batch
-        pts = jnp.asarray(cands.object_points)
-        nrm = jnp.asarray(cands.object_normals)
-        mask = jnp.asarray(cands.mask)
-        q = cfg.quality
-
-        @jax.jit
-        def qp(p, n, m):
-            def one(p, n, m):
-                return jax.grad(lambda p: quality.metric_squared(
-                    p, n, m, com, q.loop_mu, q.loop_mu_t, q.loop_lb, q.loop_iterations,
-                    q.num_edges)[0])(p)
-            return jax.vmap(one)(p, n, m)
-
-        proj = jax.jit(lambda p: geometry.closest_point(tensors, p).point)
-        qpos = np.tile(refiner.scene.qpos_for(np.array([0.2, 0, 0]), np.array([1.0, 0, 0, 0]),
-                                              np.zeros(16)), (B, 1))
-
-        @jax.jit
-        def steps(qpos):
-            def one(qp_):
-                d = mjx.make_data(mx).replace(qpos=qp_)
-                d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
-                                    length=args.substeps)
-                return d.qpos
-            return jax.vmap(one)(qpos)
-
-        K = args.iterations
-        t_qp = median_time(qp, pts, nrm, mask) * 2 * K          # object step + trace
-        t_proj = median_time(proj, pts) * 2 * K                  # gradient + re-projection
-        t_step = median_time(steps, jnp.asarray(qpos, jnp.float32)) * K
+        t_qp, t_proj, t_step = stage_times(cfg, case, refiner, mx, cands, B, args)
         splits[str(B)] = {"total": total, "qp": t_qp, "projection": t_proj, "mjx_step": t_step,
                           "other": max(total - t_qp - t_proj - t_step, 0.0),
                           "compile_and_first_run": compile_s}
@@ -119,6 +138,7 @@ def report(backend, args, cfg, by_batch, splits):
                                    "hull_vertices": cfg.objects.gpu_max_hull_vertices,
                                    "impl": cfg.scene.mjx_impl}}
     print("wrote", write_results("admm", backend, figures, backend), flush=True)
+
 
 if __name__ == "__main__":
     main()

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from bench.common import write_results  # noqa: E402
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     ap.add_argument("--objects", required=True, help="comma-separated object folder names")
@@ -33,14 +33,14 @@ def main(argv=None):
     ap.add_argument("--attempts", type=int, default=16)
     ap.add_argument("--label", default="subset")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
-    args = ap.parse_args(argv)
-    import jax
+    return ap.parse_args(argv)
 
-    from mjx_graspadmm import gpu_filter
-    from mjx_graspadmm import dataset as ds
+
+def make_pipeline(args):
+    """(config, Pipeline) over the named objects of ``args.data`` (listed in a temporary file),
+    one refinement batch per object-size."""
     from mjx_graspadmm.config import load_config
     from mjx_graspadmm.pipeline import Pipeline
-    from mjx_graspadmm.validate import Grasps, Validator
 
     paths = [str(p) for o in args.objects.split(",")
              for p in sorted(Path(args.data, "objects").glob(f"*/{o}"))]
@@ -51,40 +51,62 @@ def main(argv=None):
         f"run.objects={listing}", f"objects.sizes=[{args.sizes}]", "init.hypotheses=1024",
         "init.surface_points=256", f"init.attempts={args.attempts}",
         f"admm.batch_size={args.attempts}", *args.set])
-    pipe = Pipeline(cfg)
-    refine = pipe.refiner()
+    return cfg, Pipeline(cfg)
+
+
+def unit_agreement(cfg, pipe, refine, entry, size):
+    """One object-size: the GPU filter's verdicts and causes against the CPU validation of every
+    refined candidate: (the ``per_unit`` record, attempts)."""
+    from mjx_graspadmm import dataset as ds
+    from mjx_graspadmm import gpu_filter
+    from mjx_graspadmm.validate import Grasps, Validator
+
     group_names = pipe.templates.group_names
-    totals, units = Counter(), []
-    for e in pipe.load_objects():
-        for size in cfg.objects.sizes:
-            scaled = e.asset.scaled(size)
-            c = pipe.initialise(scaled, ds.unit_seed(cfg.run.seed, e.content_hash, size))
-            r = refine(scaled, c, pipe.templates.required[c.template])
-            q = r.root_quat / np.linalg.norm(r.root_quat, axis=1, keepdims=True)
-            req = [[g for g, on in zip(group_names, pipe.templates.required[t]) if on]
-                   for t in r.template]
-            val = Validator(pipe.hand, scaled.pieces, scaled.center_of_mass, cfg)
-            verdicts = val.validate(Grasps(r.root_pos, q, r.joints), required_groups=req)
-            cpu_ok = np.array([v.stage == "ok" for v in verdicts])
-            causes = Counter("+".join(n for b, n in gpu_filter.GPU_CAUSES.items() if k & b)
-                             or "pass" for k in r.gpu_cause)
-            unit = {"object": e.name, "size": size, "init_valid": int(c.valid.sum()),
-                    "pipeline_ok": int(np.sum(cpu_ok & r.gpu_pass)),
-                    "cpu_all_ok": int(cpu_ok.sum()),
-                    "false_rejections": int(np.sum(cpu_ok & ~r.gpu_pass)),
-                    "gpu_causes": dict(causes),
-                    "cpu_stages": dict(Counter(v.stage for v in verdicts))}
-            units.append(unit)
-            totals.update({k: unit[k] for k in ("pipeline_ok", "cpu_all_ok",
-                                                "false_rejections")})
-            totals["attempts"] += len(cpu_ok)
-            print(unit, flush=True)
+    scaled = entry.asset.scaled(size)
+    c = pipe.initialise(scaled, ds.unit_seed(cfg.run.seed, entry.content_hash, size))
+    r = refine(scaled, c, pipe.templates.required[c.template])
+    q = r.root_quat / np.linalg.norm(r.root_quat, axis=1, keepdims=True)
+    req = [[g for g, on in zip(group_names, pipe.templates.required[t]) if on]
+           for t in r.template]
+    val = Validator(pipe.hand, scaled.pieces, scaled.center_of_mass, cfg)
+    verdicts = val.validate(Grasps(r.root_pos, q, r.joints), required_groups=req)
+    cpu_ok = np.array([v.stage == "ok" for v in verdicts])
+    causes = Counter("+".join(n for b, n in gpu_filter.GPU_CAUSES.items() if k & b)
+                     or "pass" for k in r.gpu_cause)
+    return {"object": entry.name, "size": size, "init_valid": int(c.valid.sum()),
+            "pipeline_ok": int(np.sum(cpu_ok & r.gpu_pass)),
+            "cpu_all_ok": int(cpu_ok.sum()),
+            "false_rejections": int(np.sum(cpu_ok & ~r.gpu_pass)),
+            "gpu_causes": dict(causes),
+            "cpu_stages": dict(Counter(v.stage for v in verdicts))}, len(cpu_ok)
+
+
+def agreement_figures(key, totals, units):
+    """The figures under ``key`` (<backend>.<label>): rates in % of all attempts."""
     n = max(totals["attempts"], 1)
-    figures = {f"{jax.default_backend()}.{args.label}": {
+    return {key: {
         "pipeline_gsr": 100.0 * totals["pipeline_ok"] / n,
         "cpu_all_gsr": 100.0 * totals["cpu_all_ok"] / n,
         "false_rejections": totals["false_rejections"], "attempts": totals["attempts"],
         "per_unit": units}}
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    import jax
+
+    cfg, pipe = make_pipeline(args)
+    refine = pipe.refiner()
+    totals, units = Counter(), []
+    for e in pipe.load_objects():
+        for size in cfg.objects.sizes:
+            unit, attempts = unit_agreement(cfg, pipe, refine, e, size)
+            units.append(unit)
+            totals.update({k: unit[k] for k in ("pipeline_ok", "cpu_all_ok",
+                                                "false_rejections")})
+            totals["attempts"] += attempts
+            print(unit, flush=True)
+    figures = agreement_figures(f"{jax.default_backend()}.{args.label}", totals, units)
     print({k: v for k, v in figures.items()})
     print("wrote", write_results("gpu_filter_agreement", jax.default_backend(), figures,
                                  jax.default_backend()))

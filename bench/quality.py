@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import sys
 import time
@@ -33,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from bench.common import write_results  # noqa: E402
+from bench.common import hardware, write_results  # noqa: E402
 
 # name -> (AdmmParams overrides, initialisation) in the paper's Table I / IV order.
 METHODS = {
@@ -88,6 +89,80 @@ def _concat(trees):
     return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *trees)
 
 
+def with_filter_friction(params, frictions):
+    """``params`` with each method's GPU-filter friction (unchanged without ``frictions``)."""
+    import jax.numpy as jnp
+
+    return params if frictions is None else [
+        dataclasses.replace(p, filter_mu=jnp.float32(mu)) for p, mu in zip(params, frictions)]
+
+
+def validation_configs(cfg, frictions, methods):
+    """One validation config per method: ``cfg``, or with that method's friction (tangential;
+    torsional 0) in the scene and the CPU filter."""
+    return [cfg] * methods if frictions is None else [dataclasses.replace(
+        cfg, scene=dataclasses.replace(cfg.scene, friction=mu, torsional_friction=0.0),
+        quality=dataclasses.replace(cfg.quality, filter_mu=mu, filter_mu_t=0.0))
+        for mu in frictions]
+
+
+def method_candidates(scaled, cands, inits, seed):
+    """Every method's copy of ``cands`` in one batch, method after method ("random": turned
+    about the object's centre by random rotations)."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_graspadmm import init
+
+    parts = []
+    for kind in inits:
+        if kind == "random":
+            parts.append(jax.tree_util.tree_map(np.asarray, init.random_hand_poses(
+                scaled.tensors.to_jax(), cands,
+                jnp.asarray(scaled.center_of_mass, jnp.float32),
+                jax.random.PRNGKey(seed + 1))))
+        else:
+            parts.append(cands)
+    return _concat(parts)
+
+
+def refine_unit(pipe, u, inits, refine_methods, methods):
+    """Initialise object-size ``u`` once and refine every method's copy in one batch:
+    (seed, scaled object, batch, result, errors, seconds charged to each method)."""
+    from mjx_graspadmm import dataset as ds
+
+    t0 = time.time()
+    seed = ds.unit_seed(pipe.cfg.run.seed, u.obj.content_hash, u.size)
+    scaled = u.obj.asset.scaled(u.size)
+    cands = pipe.initialise(scaled, seed)
+    t_init = time.time() - t0
+    big = method_candidates(scaled, cands, inits, seed)
+    t0 = time.time()
+    res, errors = pipe.refine(scaled, big, refine_methods)
+    # the initialisation is shared by every method, the refinement split evenly
+    return seed, scaled, big, res, errors, t_init + (time.time() - t0) / methods
+
+
+def validate_methods(pipe, u, seed, scaled, big, res, errors, t_shared, names, val_cfgs,
+                     records, seconds):
+    """Validate each method's slice of the batch; appends to ``records`` and adds to
+    ``seconds`` (its validation time plus ``t_shared``) per method."""
+    import jax
+
+    from mjx_graspadmm import dataset as ds
+
+    A = pipe.cfg.init.attempts
+    for i, n in enumerate(names):
+        sl = slice(i * A, (i + 1) * A)
+        part = jax.tree_util.tree_map(lambda x: x[sl], res)
+        cands = jax.tree_util.tree_map(lambda x: x[sl], big)
+        t0 = time.time()
+        v = pipe.validate(scaled, part, errors[sl], cfg=val_cfgs[i])
+        seconds[n] += time.time() - t0 + t_shared
+        arrays = pipe.unit_arrays(u, seed, scaled, cands, part, errors[sl], v)
+        records[n].extend(ds.unit_records(arrays))
+
+
 def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=print,
                 on_unit=None):
     """Refine and validate every method on every object-size of ``objects`` (ObjectEntry list).
@@ -98,45 +173,24 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     ``on_unit(records, seconds, wall)`` is called after each object-size (e.g. to save progress).
     Returns ``(records per method, seconds per method, wall seconds)``.
     """
-    import jax
-    import jax.numpy as jnp
-
-    from mjx_graspadmm import dataset as ds
-    from mjx_graspadmm import init
     from mjx_graspadmm.admm import AdmmParams, Refiner
     from mjx_graspadmm.run_state import Unit
 
     cfg = pipe.cfg
     A, M = cfg.init.attempts, len(names)
     inits = inits or [METHODS[n][1] for n in names]
-    if frictions is not None:
-        params = [dataclasses.replace(p, filter_mu=jnp.float32(mu))
-                  for p, mu in zip(params, frictions)]
-    stacked = AdmmParams.stack(params, [A] * M)
+    stacked = AdmmParams.stack(with_filter_friction(params, frictions), [A] * M)
     refiner = Refiner(pipe.hand, cfg)
     def refine_methods(scaled, batch, required, sharding=None):  # the refiner protocol
         return refiner.refine(scaled, batch, required, stacked, sharding=sharding)
-    val_cfgs = [cfg] * M
-    if frictions is not None:
-        val_cfgs = [dataclasses.replace(
-            cfg, scene=dataclasses.replace(cfg.scene, friction=mu, torsional_friction=0.0),
-            quality=dataclasses.replace(cfg.quality, filter_mu=mu, filter_mu_t=0.0))
-            for mu in frictions]
+    val_cfgs = validation_configs(cfg, frictions, M)
     records = {n: [] for n in names}
     seconds = {n: 0.0 for n in names}
     units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes]
     t_wall = time.time()
 
-    def validate(u, seed, scaled, big, res, errors, t_shared):
-        for i, n in enumerate(names):
-            sl = slice(i * A, (i + 1) * A)
-            part = jax.tree_util.tree_map(lambda x: x[sl], res)
-            cands = jax.tree_util.tree_map(lambda x: x[sl], big)
-            t0 = time.time()
-            v = pipe.validate(scaled, part, errors[sl], cfg=val_cfgs[i])
-            seconds[n] += time.time() - t0 + t_shared
-            arrays = pipe.unit_arrays(u, seed, scaled, cands, part, errors[sl], v)
-            records[n].extend(ds.unit_records(arrays))
+    def validate(u, *refined):
+        validate_methods(pipe, u, *refined, names, val_cfgs, records, seconds)
         done = sum(len(r) for r in records.values()) // M
         log(f"{u.obj.name} size {u.size}: " + ", ".join(
             f"{n} {sum(r['passed'] for r in records[n][-A:])}/{A}" for n in names)
@@ -147,27 +201,10 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     with ThreadPoolExecutor(1) as pool:   # validation of unit i overlaps refinement of i+1
         pending = None
         for u in units:
-            t0 = time.time()
-            seed = ds.unit_seed(cfg.run.seed, u.obj.content_hash, u.size)
-            scaled = u.obj.asset.scaled(u.size)
-            cands = pipe.initialise(scaled, seed)
-            t_init = time.time() - t0
-            parts = []
-            for kind in inits:
-                if kind == "random":
-                    parts.append(jax.tree_util.tree_map(np.asarray, init.random_hand_poses(
-                        scaled.tensors.to_jax(), cands,
-                        jnp.asarray(scaled.center_of_mass, jnp.float32),
-                        jax.random.PRNGKey(seed + 1))))
-                else:
-                    parts.append(cands)
-            big = _concat(parts)
-            t0 = time.time()
-            res, errors = pipe.refine(scaled, big, refine_methods)
-            t_shared = t_init + (time.time() - t0) / M
+            refined = refine_unit(pipe, u, inits, refine_methods, M)
             if pending is not None:
                 pending.result()
-            pending = pool.submit(validate, u, seed, scaled, big, res, errors, t_shared)
+            pending = pool.submit(validate, u, *refined)
         if pending is not None:
             pending.result()
     return records, seconds, time.time() - t_wall
@@ -312,7 +349,19 @@ def add_common(ap):
     ap.add_argument("--label", default="", help="figures under <backend>[.quick].<label>.*")
 
 
-def main(argv=None):
+@dataclasses.dataclass
+class Run:
+    """What the figures are made of: a fresh run's or the merged split runs' records."""
+    backend: str
+    setting: dict
+    records: dict
+    seconds: dict
+    wall: float
+    sets: dict
+    hardware: str | None      # of merged runs (measured elsewhere); None: this machine
+
+
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_common(ap)
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
@@ -320,59 +369,78 @@ def main(argv=None):
                     help="also write every attempt's record (merge split runs with --merge)")
     ap.add_argument("--merge", nargs="+", default=[], metavar="JSON",
                     help="no run: figures from the records of split runs (--save-records)")
-    args = ap.parse_args(argv)
-    import json
+    return ap.parse_args(argv)
 
+
+def merged_run(paths) -> Run:
+    """The split runs' record files (--save-records) as one run."""
+    parts = [json.loads(Path(p).read_text()) for p in paths]
+    backend, setting = parts[0]["backend"], dict(parts[0]["setting"])
+    setting["objects"] = [o for p in parts for o in p["setting"]["objects"]]
+    records = {n: [r for p in parts for r in p["records"][n]] for n in parts[0]["records"]}
+    seconds = {n: sum(p["seconds"][n] for p in parts) for n in records}
+    wall = sum(p["wall_s"] for p in parts)
+    sets = {k: v for p in parts for k, v in p["sets"].items()}
+    return Run(backend, setting, records, seconds, wall, sets, parts[0].get("hardware"))
+
+
+def records_saver(path, backend, setting, sets, first_method):
+    """``on_unit`` callback writing the records so far to ``path`` (atomic)."""
+    def save(records, seconds, wall):  # after every object-size: a cut-off run keeps them
+        done = sorted({r["object"] for r in records[first_method]})
+        tmp = Path(path + ".tmp")
+        tmp.write_text(json.dumps(
+            {"backend": backend, "setting": {**setting, "objects": done},
+             "records": records, "seconds": seconds, "wall_s": wall, "sets": sets,
+             "hardware": hardware(backend)}))
+        tmp.replace(path)
+    return save
+
+
+def fresh_run(args) -> Run:
+    """Refine and validate the methods on this machine."""
     import jax
 
-    if args.merge:
-        parts = [json.loads(Path(p).read_text()) for p in args.merge]
-        backend, setting = parts[0]["backend"], dict(parts[0]["setting"])
-        setting["objects"] = [o for p in parts for o in p["setting"]["objects"]]
-        records = {n: [r for p in parts for r in p["records"][n]] for n in parts[0]["records"]}
-        seconds = {n: sum(p["seconds"][n] for p in parts) for n in records}
-        wall = sum(p["wall_s"] for p in parts)
-        sets = {k: v for p in parts for k, v in p["sets"].items()}
-        hardware = parts[0].get("hardware")
-    else:
-        backend = jax.default_backend()
-        pipe, objs = setup(args, len(args.methods))
-        cfg = pipe.cfg
-        print(f"{len(objs)} objects x {len(cfg.objects.sizes)} sizes x {cfg.init.attempts} "
-              f"attempts, methods {args.methods}", flush=True)
-        sets = {o.name: object_set(o) for o in objs}
-        setting = {"objects": [o.name for o in objs], "sizes": list(cfg.objects.sizes),
-                   "attempts": cfg.init.attempts, "hypotheses": cfg.init.hypotheses}
-        hardware = None
+    backend = jax.default_backend()
+    pipe, objs = setup(args, len(args.methods))
+    cfg = pipe.cfg
+    print(f"{len(objs)} objects x {len(cfg.objects.sizes)} sizes x {cfg.init.attempts} "
+          f"attempts, methods {args.methods}", flush=True)
+    sets = {o.name: object_set(o) for o in objs}
+    setting = {"objects": [o.name for o in objs], "sizes": list(cfg.objects.sizes),
+               "attempts": cfg.init.attempts, "hypotheses": cfg.init.hypotheses}
+    save = records_saver(args.save_records, backend, setting, sets, args.methods[0])
+    records, seconds, wall = run_methods(pipe, objs, args.methods,
+                                         method_params(cfg, args.methods),
+                                         log=lambda s: print(s, flush=True),
+                                         on_unit=save if args.save_records else None)
+    return Run(backend, setting, records, seconds, wall, sets, None)
 
-        def save(records, seconds, wall):  # after every object-size: a cut-off run keeps them
-            from bench.common import hardware as hw
-            done = sorted({r["object"] for r in records[args.methods[0]]})
-            tmp = Path(args.save_records + ".tmp")
-            tmp.write_text(json.dumps(
-                {"backend": backend, "setting": {**setting, "objects": done},
-                 "records": records, "seconds": seconds, "wall_s": wall, "sets": sets,
-                 "hardware": hw(backend)}))
-            tmp.replace(args.save_records)
 
-        records, seconds, wall = run_methods(pipe, objs, args.methods,
-                                             method_params(cfg, args.methods),
-                                             log=lambda s: print(s, flush=True),
-                                             on_unit=save if args.save_records else None)
-    methods = figures_from(records, seconds, sets)
-    print(table(methods, PAPER))
-    print(funnel_table(methods))
-    prefix = f"{backend}.quick" if args.quick else backend
+def write_figures(args, run: Run, methods: dict):
+    """Merge the figures into bench/results/quality.json and write the tables as
+    bench/results/quality_table_<prefix>.md."""
+    prefix = f"{run.backend}.quick" if args.quick else run.backend
     prefix += f".{args.label}" if args.label else ""
-    figures = {f"{prefix}.methods": methods, f"{prefix}.wall_s": wall,
-               f"{prefix}.setting": setting}
+    figures = {f"{prefix}.methods": methods, f"{prefix}.wall_s": run.wall,
+               f"{prefix}.setting": run.setting}
     if "admm" in methods and "fixed_contact" in methods:
         figures[f"{prefix}.admm_minus_baseline_gsr"] = (methods["admm"]["gsr"]
                                                         - methods["fixed_contact"]["gsr"])
-    print("wrote", write_results("quality", prefix, figures, backend, measured_on=hardware))
+    print("wrote", write_results("quality", prefix, figures, run.backend,
+                                 measured_on=run.hardware))
     Path(__file__).with_name("results").joinpath(
         f"quality_table_{prefix.replace('.', '_')}.md").write_text(
             table(methods, PAPER) + "\n" + funnel_table(methods))
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    run = merged_run(args.merge) if args.merge else fresh_run(args)
+    methods = figures_from(run.records, run.seconds, run.sets)
+    print(table(methods, PAPER))
+    print(funnel_table(methods))
+    write_figures(args, run, methods)
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ from mjx_graspadmm.config import load_config  # noqa: E402
 from mjx_graspadmm.validate import Grasps, Validator, default_workers  # noqa: E402
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=None)
     ap.add_argument("--cpu-batch", type=int, default=None)
@@ -49,22 +49,22 @@ def main(argv=None):
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--validate", type=int, default=64, help="GPU survivors validated")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
-    args = ap.parse_args(argv)
-    backend = jax.default_backend()
-    gpu = backend == "gpu"
-    batches = args.batches or ([1024, 4096, 16384] if gpu else [32])
-    threads = args.threads or os.cpu_count()
-    cpu_batch = args.cpu_batch or (max(4 * threads, 64) if gpu else 32)
-    cfg = load_config(None, [f"admm.iterations={args.iterations}",
-                             f"admm.substeps={args.substeps}", *args.set])
-    case = mug_case(cfg)
-    hand, templates, obj = case.hand, case.templates, case.obj
+    return ap.parse_args(argv)
+
+
+def timed_initialisation(case, cfg):
+    """(base candidates, initialisation seconds per candidate); the compile is excluded."""
     init_fn = jax.jit(case.initialise)
     jax.block_until_ready(init_fn(jax.random.PRNGKey(0)))
     t0 = time.perf_counter()
     base = jax.block_until_ready(init_fn(jax.random.PRNGKey(0)))
-    t_init = (time.perf_counter() - t0) / cfg.init.attempts       # per candidate
-    refiner = admm.Refiner(hand, cfg)
+    return base, (time.perf_counter() - t0) / cfg.init.attempts
+
+
+def refine_rates(refiner, case, base, batches, backend):
+    """Refined candidates/s and GPU-filter pass fraction per B (keyed by str(B)), and the
+    result at the fastest B. Writes ``by_batch`` after every B: a run cut short keeps it."""
+    templates, obj = case.templates, case.obj
     by_batch, pass_frac, res_best = {}, {}, None
     for B in batches:
         cands = tile(base, B)
@@ -82,11 +82,14 @@ def main(argv=None):
         print(f"{backend} B={B}: {B / dt:.1f} refined candidates/s "
               f"(gpu_pass {pass_frac[str(B)]:.2f})", flush=True)
         write_results("throughput", backend, {f"{backend}.by_batch": dict(by_batch)}, backend)
-    best = max(by_batch, key=by_batch.get)
+    return by_batch, pass_frac, res_best
 
-    # CPU validation rate and success fraction on a sample of the survivors
-    res = res_best
-    idx = np.nonzero(res.gpu_pass)[0][:args.validate]
+
+def validation_rate(res, case, cfg, limit):
+    """(validations/s, success fraction, number validated) of the CPU validation with every
+    core on the first ``limit`` GPU survivors of ``res``."""
+    hand, templates, obj = case.hand, case.templates, case.obj
+    idx = np.nonzero(res.gpu_pass)[0][:limit]
     val = Validator(hand, obj.pieces, obj.center_of_mass, cfg)
     q = res.root_quat[idx] / np.linalg.norm(res.root_quat[idx], axis=1, keepdims=True)
     req_names = [[g for g, on in zip(templates.group_names, templates.required[t]) if on]
@@ -97,18 +100,24 @@ def main(argv=None):
     t_val = time.perf_counter() - t0
     val_per_s = len(idx) / t_val if len(idx) else float("nan")
     success = float(np.mean([v.passed for v in verdicts])) if verdicts else 0.0
+    return val_per_s, success, len(idx)
 
-    # I/O: one object-size file of B_best candidates
-    Bb = int(best)
+
+def io_seconds_per_candidate(res, batch):
+    """Seconds per candidate to write ``res`` (``batch`` candidates) as one object-size file."""
     arrays = {k: np.asarray(getattr(res, k)) for k in ("root_pos", "root_quat", "joints",
                                                       "hand_points", "object_points",
                                                       "object_normals", "metric")}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         ds.save_npz_atomic(Path(tmp) / "unit.npz", arrays)
-        t_io = (time.perf_counter() - t0) / Bb
+        return (time.perf_counter() - t0) / batch
 
-    # the same algorithm on CPU MuJoCo, all cores of this machine
+
+def cpu_mujoco_rate(case, cfg, base, refiner, batches, cpu_batch, threads):
+    """(refined candidates/s, median |joint difference| to MJX in rad) of the same algorithm on
+    CPU MuJoCo with ``threads`` threads, on ``cpu_batch`` of the same candidates."""
+    hand, templates, obj = case.hand, case.templates, case.obj
     cpu = CpuAdmm(hand, cfg, obj, threads)
     cc = tile(base, cpu_batch)
     small = tile(base, min(threads, cpu_batch))
@@ -123,10 +132,17 @@ def main(argv=None):
     dj = np.abs(qpos_cpu[:, jq] - res_cmp.joints[:cpu_batch])
     print(f"cpu-mujoco ({threads} threads, B={cpu_batch}): {cpu_rate:.2f} refined candidates/s; "
           f"median |joint difference| to MJX {np.median(dj):.4f} rad", flush=True)
+    return cpu_rate, float(np.median(dj))
 
+
+def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, t_io, cpu):
+    """The figures of bench/results/throughput.json under ``key`` (the backend);
+    ``validation`` = validation_rate(...), ``cpu`` = (threads, batch, rate, joint difference)."""
+    val_per_s, success, n_validated = validation
+    threads, cpu_batch, cpu_rate, dj = cpu
+    best = max(by_batch, key=by_batch.get)
     refined = by_batch[best]
     pipeline_rate = min(refined * pass_frac[best], val_per_s) * success
-    key = backend
     figures = {
         f"{key}.refined_candidates_per_s": refined, f"{key}.by_batch": by_batch,
         f"{key}.gpu_pass_fraction": pass_frac,
@@ -134,15 +150,40 @@ def main(argv=None):
         f"{key}.validated_successes_per_s": pipeline_rate,
         f"{key}.cpu_mujoco_candidates_per_s": cpu_rate, f"{key}.cpu_mujoco_threads": threads,
         f"{key}.cpu_mujoco_batch": cpu_batch,
-        f"{key}.cpu_mujoco_median_joint_difference_rad": float(np.median(dj)),
+        f"{key}.cpu_mujoco_median_joint_difference_rad": dj,
         f"{key}.stages_s_per_candidate": {
             "init": t_init, "refine_and_gpu_filter": 1.0 / refined,
-            "cpu_validation": (1.0 / val_per_s) if len(idx) else float("nan"), "io": t_io},
+            "cpu_validation": (1.0 / val_per_s) if n_validated else float("nan"), "io": t_io},
         f"{key}.settings": {"iterations": args.iterations, "substeps": args.substeps,
                             "hull_vertices": cfg.objects.gpu_max_hull_vertices},
     }
-    if gpu:
+    if key == "gpu":
         figures["gpu_over_cpu_ratio"] = refined / cpu_rate
+    return figures
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    backend = jax.default_backend()
+    gpu = backend == "gpu"
+    batches = args.batches or ([1024, 4096, 16384] if gpu else [32])
+    threads = args.threads or os.cpu_count()
+    cpu_batch = args.cpu_batch or (max(4 * threads, 64) if gpu else 32)
+    cfg = load_config(None, [f"admm.iterations={args.iterations}",
+                             f"admm.substeps={args.substeps}", *args.set])
+    case = mug_case(cfg)
+    base, t_init = timed_initialisation(case, cfg)
+    refiner = admm.Refiner(case.hand, cfg)
+    by_batch, pass_frac, res_best = refine_rates(refiner, case, base, batches, backend)
+    best = max(by_batch, key=by_batch.get)
+    # CPU validation rate and success fraction on a sample of the survivors
+    validation = validation_rate(res_best, case, cfg, args.validate)
+    # I/O: one object-size file of B_best candidates
+    t_io = io_seconds_per_candidate(res_best, int(best))
+    # the same algorithm on CPU MuJoCo, all cores of this machine
+    cpu_rate, dj = cpu_mujoco_rate(case, cfg, base, refiner, batches, cpu_batch, threads)
+    figures = throughput_figures(backend, args, cfg, by_batch, pass_frac, validation, t_init,
+                                 t_io, (threads, cpu_batch, cpu_rate, dj))
     for k, v in figures.items():
         print(k, v)
     print("wrote", write_results("throughput", backend, figures, backend))
