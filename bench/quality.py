@@ -49,7 +49,7 @@ METHODS = {
 }
 
 # The paper's numbers (Allegro, fingertip templates, 5,697 DexGraspNet objects x 6 sizes;
-# PROTOCOL §7) -- a different object set, shown for orientation only.
+# Table I of the paper) -- a different object set, shown for orientation only.
 PAPER = {
     "admm": {"GSR": 74.6, "OSR": 97.2, "CDC_mm": 0.17, "PD_mm": 0.0, "Div": 25.7},
     "fixed_contact": {"GSR": 60.5, "OSR": 96.5, "CDC_mm": 0.21, "PD_mm": 0.0, "Div": 34.2},
@@ -149,7 +149,7 @@ def validate_methods(pipe, u, seed, scaled, big, res, errors, t_shared, names, v
     ``seconds`` (its validation time plus ``t_shared``) per method."""
     import jax
 
-    from mjx_graspadmm import dataset as ds
+    from mjx_graspadmm import schema
 
     A = pipe.cfg.init.attempts
     for i, n in enumerate(names):
@@ -160,7 +160,7 @@ def validate_methods(pipe, u, seed, scaled, big, res, errors, t_shared, names, v
         v = pipe.validate(scaled, part, errors[sl], cfg=val_cfgs[i])
         seconds[n] += time.time() - t0 + t_shared
         arrays = pipe.unit_arrays(u, seed, scaled, cands, part, errors[sl], v)
-        records[n].extend(ds.unit_records(arrays))
+        records[n].extend(schema.unit_records(arrays))
 
 
 def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=print,

@@ -129,30 +129,6 @@ def verify_unit(path: str | os.PathLike, unit_key: str) -> bool:
         return False
 
 
-def unit_records(d: Mapping) -> list[dict]:
-    """Per-attempt metric records (``metrics.summarize`` input) from a loaded object-size."""
-    groups = [str(g) for g in d["group_names"]]
-    bodies = [str(b) for b in d["body_names"]]
-    q = np.asarray(d["grasp_qpos"])
-    recs = []
-    for i in range(len(q)):
-        gd = {g: float(x) for g, x in zip(groups, d["group_distances"][i]) if np.isfinite(x)}
-        links = [b for b, on in zip(bodies, d["contact_links"][i]) if on]
-        recs.append({
-            "object": str(d["object"]), "size": float(d["size"]),
-            "template": str(d["template_name"][i]), "passed": bool(d["passed"][i]),
-            "stage": str(d["stage"][i]), "group_distances": gd, "contact_links": links,
-            "direction": str(d["direction"][i]) if "direction" in d else "",
-            "gpu_cause": int(d["gpu_cause"][i]) if "gpu_cause" in d else 0,
-            "init_valid": bool(d["init_valid"][i]) if "init_valid" in d else True,
-            "ho_penetration_m": float(d["ho_penetration_m"][i]),
-            "hh_penetration_m": float(d["hh_penetration_m"][i]),
-            "root_pos": q[i, :3].tolist(), "root_quat": q[i, 3:7].tolist(),
-            "joints": q[i, 7:].tolist(),
-        })
-    return recs
-
-
 def find_units(run_dir: str | os.PathLike) -> list[Path]:
     return sorted((Path(run_dir) / GRASP_DIR).glob("*/size_*.npz"))
 

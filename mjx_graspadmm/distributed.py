@@ -92,7 +92,7 @@ def merge(run_dir: str | os.PathLike) -> dict:
     merged manifest. Raises FileNotFoundError (no shard) or ValueError (shards of different
     runs, a missing shard)."""
     from mjx_graspadmm import dataset as ds
-    from mjx_graspadmm import metrics
+    from mjx_graspadmm import metrics, schema
 
     root = Path(run_dir)
     manifests, base = _shard_manifests(root)
@@ -106,7 +106,7 @@ def merge(run_dir: str | os.PathLike) -> dict:
             objects.append(o)
             for v in o["sizes"].values():
                 if v.get("status") == "done":
-                    records.extend(ds.unit_records(ds.load_unit(root / v["file"])))
+                    records.extend(schema.unit_records(ds.load_unit(root / v["file"])))
         elapsed = max(elapsed, float(m.get("elapsed_s", 0.0)))
     objects.sort(key=lambda o: o["name"])
     stats = metrics.summarize_by(records, elapsed) if records else {"all": {}}

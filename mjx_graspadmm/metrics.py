@@ -1,6 +1,6 @@
 """The GraspADMM paper's metrics (its Sec. IV-A): GSR, OSR, CDC, CLN, PD, Div and speed.
 
-Inputs are per-attempt records (plain dicts, e.g. from :func:`mjx_graspadmm.dataset.unit_records`)
+Inputs are per-attempt records (plain dicts, e.g. from :func:`mjx_graspadmm.schema.unit_records`)
 with keys
 
 ``object``, ``size`` (float, m), ``template`` (str), ``passed`` (bool), ``group_distances``

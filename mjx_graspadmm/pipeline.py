@@ -199,8 +199,8 @@ class Pipeline:
 
     def unit_arrays(self, unit: Unit, seed: int, scaled, cands, res, errors, v) -> dict:
         """Every array of one object-size file (:func:`schema.unit_arrays`)."""
-        return schema.unit_arrays(self.cfg, self.hand, self.templates, unit, seed, scaled, cands,
-                                  res, errors, v)
+        return schema.unit_arrays(self.cfg, config_fingerprint(self.cfg)[0], self.hand,
+                                  self.templates, unit, seed, scaled, cands, res, errors, v)
 
     def manifest(self, objects: list[ObjectEntry], units: list[Unit], state: RunState,
                  files: dict) -> dict:
@@ -405,7 +405,7 @@ class Pipeline:
         records = []
         for u in units:
             if u.key in state.done:
-                records.extend(ds.unit_records(ds.load_unit(ds.inside(self.out, u.relpath))))
+                records.extend(schema.unit_records(ds.load_unit(ds.inside(self.out, u.relpath))))
         elapsed = state.elapsed()
         stats, table = report.write_stats(self.out, f"GraspADMM ({self.hand.name})",
                                           self.profile, records, objects, state.failed,

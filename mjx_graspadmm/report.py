@@ -62,7 +62,7 @@ def manifest(cfg: Config, hand, templates, profile: str, backend: str, devices: 
 def write_stats(out, title: str, profile: str, records, objects, failed_units: dict,
                 elapsed: float) -> tuple[dict, str]:
     """Write ``stats.json`` and ``stats.md`` below ``out`` from the per-attempt ``records``
-    (``dataset.unit_records``); returns (stats, the overall markdown table)."""
+    (``schema.unit_records``); returns (stats, the overall markdown table)."""
     stats = metrics.summarize_by(records, elapsed) if records else {"all": {}}
     stats["failures"] = {
         "objects": {o.name: o.reason for o in objects if not o.ok},

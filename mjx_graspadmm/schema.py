@@ -22,15 +22,16 @@ Every array has the attempt axis first (n = ``init.attempts``). Keys:
   ``ho_penetration_m``, ``hh_penetration_m``, ``num_contacts`` (n,), ``group_distances``
   (n, G), ``contact_links`` (n, L).
 
-``dataset.unit_records`` reads them back as one record per attempt.
+and :func:`unit_records` reads them back as one record per attempt.
 """
 
 from __future__ import annotations
 
+from typing import Mapping
+
 import numpy as np
 
 from mjx_graspadmm import dataset as ds
-from mjx_graspadmm.run_config import config_fingerprint
 
 
 def empty_verdicts(n: int, num_groups: int, num_bodies: int, num_joints: int,
@@ -80,11 +81,12 @@ def store_verdict(v: dict, i: int, vd, root: np.ndarray, group_index: dict,
         v["pregrasp_count"][i] = len(p)
 
 
-def unit_arrays(cfg, hand, templates, unit, seed: int, scaled, cands, res: dict,
-                errors: np.ndarray, v: dict) -> dict:
-    """Every array of one object-size file (the keys above): ``unit`` (a
-    ``run_state.Unit``), its ``seed``, the scaled object, the initial candidates (numpy),
-    the refinement result (``stages.result_to_numpy``), refine-error mask and verdicts."""
+def unit_arrays(cfg, config_hash: str, hand, templates, unit, seed: int, scaled, cands,
+                res: dict, errors: np.ndarray, v: dict) -> dict:
+    """Every array of one object-size file (the keys above): the run's config and its
+    fingerprint (``run_config.config_fingerprint``), ``unit`` (a ``run_state.Unit``), its
+    ``seed``, the scaled object, the initial candidates (numpy), the refinement result
+    (``stages.result_to_numpy``), refine-error mask and verdicts."""
     T = templates
     quat = res["root_quat"].astype(np.float64)
     nrm = np.linalg.norm(quat, axis=1, keepdims=True)
@@ -97,7 +99,7 @@ def unit_arrays(cfg, hand, templates, unit, seed: int, scaled, cands, res: dict,
         "format": ds.FORMAT, "unit_key": unit.key, "object": unit.obj.name,
         "object_hash": unit.obj.content_hash, "size": float(unit.size),
         "seed": np.int64(seed), "run_seed": np.int64(cfg.run.seed),
-        "config_hash": config_fingerprint(cfg)[0], "hand": hand.name,
+        "config_hash": config_hash, "hand": hand.name,
         "joint_names": np.array(hand.joint_names), "body_names": np.array(hand.body_names),
         "group_names": np.array(T.group_names), "template_names": np.array(T.names),
         "grasp_qpos": grasp, "init_qpos": init_q.astype(np.float64),
@@ -132,3 +134,27 @@ def unit_info(arrays) -> dict:
         stages[str(st)] = stages.get(str(st), 0) + 1
     return {"attempts": int(len(arrays["passed"])), "successes": int(np.sum(arrays["passed"])),
             "gpu_pass": int(np.sum(arrays["gpu_pass"])), "stages": dict(sorted(stages.items()))}
+
+
+def unit_records(d: Mapping) -> list[dict]:
+    """Per-attempt metric records (``metrics.summarize`` input) from a loaded object-size."""
+    groups = [str(g) for g in d["group_names"]]
+    bodies = [str(b) for b in d["body_names"]]
+    q = np.asarray(d["grasp_qpos"])
+    recs = []
+    for i in range(len(q)):
+        gd = {g: float(x) for g, x in zip(groups, d["group_distances"][i]) if np.isfinite(x)}
+        links = [b for b, on in zip(bodies, d["contact_links"][i]) if on]
+        recs.append({
+            "object": str(d["object"]), "size": float(d["size"]),
+            "template": str(d["template_name"][i]), "passed": bool(d["passed"][i]),
+            "stage": str(d["stage"][i]), "group_distances": gd, "contact_links": links,
+            "direction": str(d["direction"][i]) if "direction" in d else "",
+            "gpu_cause": int(d["gpu_cause"][i]) if "gpu_cause" in d else 0,
+            "init_valid": bool(d["init_valid"][i]) if "init_valid" in d else True,
+            "ho_penetration_m": float(d["ho_penetration_m"][i]),
+            "hh_penetration_m": float(d["hh_penetration_m"][i]),
+            "root_pos": q[i, :3].tolist(), "root_quat": q[i, 3:7].tolist(),
+            "joints": q[i, 7:].tolist(),
+        })
+    return recs

@@ -13,7 +13,8 @@ from tests.conftest import REPO_ROOT
 def test_default_yaml_equals_builtin_defaults():
     cfg = load_config(REPO_ROOT / "configs" / "default.yaml")
     assert cfg == Config()
-    # The paper's constants (PROTOCOL.md §1-2): spot-check 6 of them.
+    # The paper's rho = 1e3 and the authors' grasp_admm.yaml (iterations, step, substeps,
+    # spring stiffness, dual reset): spot-check 6 constants.
     assert (cfg.admm.iterations, cfg.admm.rho, cfg.admm.step_size) == (50, 1e3, 2e-4)
     assert (cfg.admm.substeps, cfg.admm.spring_k, cfg.admm.lambda_reset) == (10, 500.0, 2e-2)
 

@@ -1,4 +1,4 @@
-"""Metrics of PROTOCOL §6 on hand-made cases."""
+"""The metrics (GSR, OSR, CDC, CLN, PD, Div as the GraspADMM paper defines them) on hand-made cases."""
 
 from __future__ import annotations
 

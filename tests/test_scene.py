@@ -1,4 +1,5 @@
-"""Scene builders: PROTOCOL §3 optimisation scene (also through MJX) and §5 evaluation scene."""
+"""Scene builders: the optimisation scene (Dexonomy's, also through MJX) and the evaluation scene
+(DexGraspBench's)."""
 
 from __future__ import annotations
 

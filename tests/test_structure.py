@@ -118,8 +118,8 @@ def test_no_private_name_crosses_a_module():
 # those above it, so data flows one way.
 LAYERS = (("config", "config_rules", "fileio"), ("geometry", "rotations", "quality"),
           ("assets",), ("scene",), ("init",), ("mjx_pieces", "hand_model", "gpu_filter", "admm"),
-          ("validate", "disturbance", "validate_pool"), ("dataset", "metrics", "distributed"),
-          ("run_config", "schema", "stages", "run_state", "report", "pipeline"),
+          ("validate", "disturbance", "validate_pool"), ("dataset", "schema", "metrics", "distributed"),
+          ("run_config", "stages", "run_state", "report", "pipeline"),
           ("merge", "export", "grasp_io", "render", "run"))
 
 
