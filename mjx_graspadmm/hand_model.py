@@ -85,8 +85,7 @@ class HandStatic:
             g = geoms[0] if geoms else int(scene.hand_geoms[0])
             link_geom.append(int(g))
             link_kind.append(KIND_CODES.get(int(m.geom_type[g]), 1))
-        body_group = [group_names.index(hand.group_of_body(b))
-                      if hand.group_of_body(b) is not None else -1 for b in hand.body_names]
+        body_group = hand.body_groups(group_names)
         return HandStatic(
             root_qpos_adr=scene.root_qpos_adr,
             joint_qpos_adr=tuple(int(i) for i in scene.joint_qpos_adr),

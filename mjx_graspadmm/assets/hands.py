@@ -66,10 +66,16 @@ class HandAsset:
         return len(self.joint_names)
 
     def group_of_body(self, body: str) -> str | None:
+        """The finger group ``body`` belongs to (None: palm or an unlisted link)."""
         for g, bodies in self.groups.items():
             if body in bodies:
                 return g
         return None
+
+    def body_groups(self, group_names) -> list[int]:
+        """Per body of ``body_names``: the index of its group in ``group_names`` (-1: none)."""
+        return [group_names.index(self.group_of_body(b)) if self.group_of_body(b) is not None
+                else -1 for b in self.body_names]
 
     def candidate(self, name: str) -> tuple[str, np.ndarray, np.ndarray]:
         """(body, point, normal) of a named contact candidate."""

@@ -249,9 +249,7 @@ def stack_templates(templates: Sequence[Template], hand: HandAsset,
         mask[i, :k] = True
         required[i] = [g in t.required_groups for g in group_names]
         joints[i] = t.joints
-    body_group = np.array([group_names.index(hand.group_of_body(b))
-                           if hand.group_of_body(b) is not None else -1
-                           for b in hand.body_names], np.int32)
+    body_group = np.array(hand.body_groups(group_names), np.int32)
     return TemplateSet(names=tuple(t.name for t in templates), joints=joints,
                        body_index=body_index, points=points, normals=normals, mask=mask,
                        required=required, group_names=group_names, body_group=body_group)
