@@ -54,22 +54,22 @@ def main(argv=None):
     import jax
 
     backend = jax.default_backend()
-    base = ["admm", "fixed_contact"]
-    names = [f"{m}@{mu}" for mu in args.frictions for m in base]
+    from mjx_graspadmm import methods
+
+    # (method, friction) per refined group; labelled "method@friction" in the tables.
+    runs = [(m, mu) for mu in args.frictions for m in ("admm", "fixed_contact")]
+    names = [f"{m}@{mu}" for m, mu in runs]
     pipe, objs = quality.setup(args, len(names))
-    methods = [n.split("@")[0] for n in names]
-    frictions = [float(n.split("@")[1]) for n in names]
-    params = quality.method_params(pipe.cfg, methods)
     records, seconds, wall = quality.run_methods(
-        pipe, objs, names, params, frictions, inits=[quality.METHODS[m][1] for m in methods],
-        log=lambda s: print(s, flush=True))
+        pipe, objs, names, [methods.load(m, pipe.cfg) for m, _ in runs], [mu for _, mu in runs],
+        inits=[methods.REGISTRY[m].init for m, _ in runs], log=lambda s: print(s, flush=True))
     figs = quality.figures_from(records, seconds)
     print(quality.table(figs))
     by_mu = {}
-    for n, f in figs.items():
-        m, mu = n.split("@")
-        by_mu.setdefault(mu, {})[m] = {"gsr": f["gsr"], "osr": f["osr"],
-                                       "attempts": f["attempts"]}
+    for (m, mu), n in zip(runs, names):
+        f = figs[n]
+        by_mu.setdefault(str(mu), {})[m] = {"gsr": f["gsr"], "osr": f["osr"],
+                                            "attempts": f["attempts"]}
     prefix = f"{backend}.quick" if args.quick else backend
     prefix += f".{args.label}" if args.label else ""
     tag = prefix.split(".", 1)[1].replace(".", "_") if "." in prefix else ""

@@ -36,18 +36,6 @@ import numpy as np  # noqa: E402
 
 from bench.common import hardware, write_results  # noqa: E402
 
-# name -> (AdmmParams overrides, initialisation) in the paper's Table I / IV order.
-METHODS = {
-    "admm": ({}, "sampled"),                      # ours: rho = 1e3, annealing
-    "fixed_contact": ({"baseline": True}, "sampled"),  # Dexonomy's refinement
-    "rho_inf": ({"rho": math.inf}, "sampled"),
-    "rho_0": ({"rho": 0.0}, "sampled"),
-    "rho_1e2": ({"rho": 1e2}, "sampled"),
-    "rho_1e4": ({"rho": 1e4}, "sampled"),
-    "no_annealing": ({"annealing": False}, "sampled"),
-    "no_init": ({}, "random"),
-}
-
 # The paper's numbers (Allegro, fingertip templates, 5,697 DexGraspNet objects x 6 sizes;
 # Table I of the paper) -- a different object set, shown for orientation only.
 PAPER = {
@@ -59,29 +47,6 @@ PAPER = {
 
 QUICK = ["objects.sizes=[0.1]", "init.hypotheses=512", "init.surface_points=128",
          "init.attempts=4"]
-
-
-def method_params(cfg, names):
-    import dataclasses as dc
-
-    import jax.numpy as jnp
-
-    from mjx_graspadmm.admm import AdmmParams
-
-    base = AdmmParams.from_config(dc.replace(cfg, admm=dc.replace(cfg.admm, mode="admm")))
-    out = []
-    for n in names:
-        over, _ = METHODS[n]
-        p = base
-        if over.get("baseline"):
-            p = dc.replace(p, baseline=jnp.bool_(True),
-                           iterations=jnp.int32(cfg.admm.baseline_iterations))
-        if "rho" in over:
-            p = dc.replace(p, rho=jnp.float32(over["rho"]))
-        if "annealing" in over:
-            p = dc.replace(p, annealing=jnp.bool_(over["annealing"]))
-        out.append(p)
-    return out
 
 
 def _concat(trees):
@@ -168,17 +133,19 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     """Refine and validate every method on every object-size of ``objects`` (ObjectEntry list).
 
     ``names`` label the methods; ``params`` (one AdmmParams per method); ``inits`` (per method
-    "sampled" or "random"; default: ``METHODS[name]``'s); ``frictions`` (optional, per method):
+    "sampled" or "random"; default: ``mjx_graspadmm.methods.REGISTRY``'s); ``frictions``
+    (optional, per method):
     validation friction (tangential; torsional 0) and GPU/CPU filter friction of that method.
     ``on_unit(records, seconds, wall)`` is called after each object-size (e.g. to save progress).
     Returns ``(records per method, seconds per method, wall seconds)``.
     """
+    from mjx_graspadmm import methods
     from mjx_graspadmm.admm import AdmmParams, Refiner
     from mjx_graspadmm.run_state import Unit
 
     cfg = pipe.cfg
     A, M = cfg.init.attempts, len(names)
-    inits = inits or [METHODS[n][1] for n in names]
+    inits = inits or [methods.REGISTRY[n].init for n in names]
     stacked = AdmmParams.stack(with_filter_friction(params, frictions), [A] * M)
     refiner = Refiner(pipe.hand, cfg)
     def refine_methods(scaled, batch, required, sharding=None):  # the refiner protocol
@@ -362,9 +329,11 @@ class Run:
 
 
 def parse_args(argv=None):
+    from mjx_graspadmm.methods import REGISTRY
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_common(ap)
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=list(REGISTRY), choices=list(REGISTRY))
     ap.add_argument("--save-records", default="", metavar="JSON",
                     help="also write every attempt's record (merge split runs with --merge)")
     ap.add_argument("--merge", nargs="+", default=[], metavar="JSON",
@@ -410,8 +379,10 @@ def fresh_run(args) -> Run:
     setting = {"objects": [o.name for o in objs], "sizes": list(cfg.objects.sizes),
                "attempts": cfg.init.attempts, "hypotheses": cfg.init.hypotheses}
     save = records_saver(args.save_records, backend, setting, sets, args.methods[0])
+    from mjx_graspadmm import methods
+
     records, seconds, wall = run_methods(pipe, objs, args.methods,
-                                         method_params(cfg, args.methods),
+                                         [methods.load(n, cfg) for n in args.methods],
                                          log=lambda s: print(s, flush=True),
                                          on_unit=save if args.save_records else None)
     return Run(backend, setting, records, seconds, wall, sets, None)

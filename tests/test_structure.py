@@ -116,9 +116,14 @@ def test_no_private_name_crosses_a_module():
 
 # The package's layers, top first (README's Layout): a module imports from its own layer or
 # those above it, so data flows one way.
-LAYERS = (("config", "config_rules", "fileio"), ("geometry", "rotations", "quality"),
-          ("assets",), ("scene",), ("init",), ("mjx_pieces", "hand_model", "gpu_filter", "admm"),
-          ("validate", "disturbance", "validate_pool"), ("dataset", "schema", "metrics", "distributed"),
+LAYERS = (("config", "config_rules", "fileio"),
+          ("geometry", "rotations", "quality"),
+          ("assets",),
+          ("scene",),
+          ("init",),
+          ("mjx_pieces", "hand_model", "gpu_filter", "admm", "methods"),
+          ("validate", "disturbance", "validate_pool"),
+          ("dataset", "schema", "metrics", "distributed"),
           ("run_config", "stages", "run_state", "report", "pipeline"),
           ("merge", "export", "grasp_io", "render", "run"))
 
