@@ -12,7 +12,7 @@ objects:
   grid_margin: 0.3
   coacd_threshold: 0.05
   cache_dir: ''
-  surface: mesh
+  surface: auto
   surface_tolerance: 0.01
 
 quality: {num_edges: 4, loop_mu: 0.1, loop_mu_t: 0.0, loop_lb: 0.01, loop_iterations: 50, loop_warmup_iterations: 0,

@@ -55,9 +55,12 @@ class ObjectConfig:
     # Refinement surface: "mesh", "pieces" (union of the validation pieces) or "auto" (the
     # union when the pieces deviate from the mesh by more than surface_tolerance, p90,
     # normalised units: 0.01 = 1 mm at size 0.1 m). See mjx_graspadmm.assets.objects.
-    # "mesh" by default: on 4 real objects "auto" gained 1 grasp in 192 (noise), and the
-    # closest-point search still misses by up to 2.2 mm on one boolean union (built-in mug).
-    surface: str = "mesh"
+    # "auto" by default: the validation collides with the pieces only, so targets on a mesh
+    # the pieces do not follow leave fingers off them (025_mug at 0.08 m: its rim stands 3 mm
+    # above its pieces; 8 of 16 refined grasps failed `contact` on the mesh, 14 of 16 passed
+    # the CPU validation on the union). Where the union would overflow the closest-point grid
+    # (the built-in mug) auto keeps the mesh.
+    surface: str = "auto"
     surface_tolerance: float = 0.01
 
 

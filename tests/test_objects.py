@@ -189,7 +189,8 @@ def test_refinement_surface_follows_fat_pieces(obj_cfg):
     v, f = np.asarray(box.vertices), np.asarray(box.faces)
     fat = make_asset("fat_box", v, f, [v * 1.06], cfg=auto)
     same = make_asset("same_box", v, f, [v], cfg=auto)
-    assert make_asset("fat_box", v, f, [v * 1.06], cfg=obj_cfg).info["surface"] == "mesh"
+    mesh = dataclasses.replace(obj_cfg, surface="mesh")
+    assert make_asset("fat_box", v, f, [v * 1.06], cfg=mesh).info["surface"] == "mesh"
     assert fat.info["surface"] == "pieces" and fat.info["piece_mesh_p90"] > 0.02
     assert same.info["surface"] == "mesh" and same.info["piece_mesh_p90"] <= 1e-6
     _check_asset(fat, auto)

@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # annotations only: objects imports this module
     from .objects import ObjectAsset
 
 # Part of every key: bump it when the preprocessing changes its results.
-CACHE_VERSION = "objects-v3"
+CACHE_VERSION = "objects-v4"  # v4: ``auto`` keeps the mesh where the union overflows
 
 # The ObjectConfig fields that change a preprocessing result (hence its key).
 CACHE_PARAMS = ("num_pieces", "gpu_max_hull_vertices", "cpu_max_hull_vertices", "max_faces",

@@ -24,7 +24,8 @@ objects often ship collision pieces millimetres off their meshes (YCB cracker bo
 median, 025_mug 3.4 mm median / 10.5 mm p90, at size 0.1 m): targets on the mesh would then lie
 inside the geometry the hand collides with. ``info["surface"]`` records the choice and
 ``info["piece_mesh_p90"]`` the measured deviation. The centre of mass always comes from the
-input mesh. The default is ``mesh`` (see ``ObjectConfig.surface``).
+input mesh. The default is ``auto`` (see ``ObjectConfig.surface``); ``auto`` keeps the mesh
+when the union would overflow the closest-point grid (``info["surface_warning"]`` says so).
 """
 
 from __future__ import annotations
@@ -237,9 +238,18 @@ def _refinement_surface(mesh, cpu: list[np.ndarray], cfg: ObjectConfig, info: di
             union = pieces_union(cpu)
             if union is None:
                 info["surface_warning"] = "union of the pieces failed; kept the mesh"
+                return surf_v, surf_f, tensors, tinfo
+            u_tensors, u_info, _ = _tensors_of(*union, cfg)
+            # ``auto`` takes the union only where the closest-point grid holds it exactly: a
+            # union with more faces near a cell than objects.max_faces_per_cell would give
+            # targets millimetres off (the built-in mug's: 2.2 mm), worse than the mesh.
+            if cfg.surface == "auto" and u_info["overflow_cells"] > tinfo["overflow_cells"]:
+                info["surface_warning"] = (
+                    f"the pieces' union overflows objects.max_faces_per_cell in "
+                    f"{u_info['overflow_cells']} grid cells; kept the mesh")
             else:
                 surf_v, surf_f = union
-                tensors, tinfo, _ = _tensors_of(surf_v, surf_f, cfg)
+                tensors, tinfo = u_tensors, u_info
                 info["surface"] = "pieces"
     return surf_v, surf_f, tensors, tinfo
 
