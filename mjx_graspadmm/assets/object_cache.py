@@ -9,8 +9,8 @@ every parameter that changes the result; a cache hit does no preprocessing (the 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
-import os
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..config import ObjectConfig
+from ..fileio import write_bytes_atomic
 from .meshtensor import MeshTensors
 
 if TYPE_CHECKING:  # annotations only: objects imports this module
@@ -76,9 +77,9 @@ def cache_entry(cfg: ObjectConfig, name: str, content_hash: str) -> tuple[Path, 
 
 
 def save_cache(path: Path, key: str, a: ObjectAsset) -> None:
-    """Write ``a`` atomically (temporary file + rename); a failure only warns."""
+    """Write ``a`` atomically (:func:`~mjx_graspadmm.fileio.write_bytes_atomic`); a failure
+    only warns."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         offs = np.cumsum([0] + [len(p) for p in a.pieces])
         data = dict(key=np.asarray(key), vertices=a.vertices, faces=a.faces,
                     center_of_mass=a.center_of_mass, norm_center=a.norm_center,
@@ -88,10 +89,9 @@ def save_cache(path: Path, key: str, a: ObjectAsset) -> None:
                     info=np.asarray(json.dumps(a.info)), **a.tensors.to_npz_dict())
         if a.surface_vertices is not None:
             data.update(surface_vertices=a.surface_vertices, surface_faces=a.surface_faces)
-        tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **data)
-        os.replace(tmp, path)
+        buf = io.BytesIO()
+        np.savez(buf, **data)
+        write_bytes_atomic(path, buf.getvalue())
     except OSError as exc:  # a read-only cache must not stop the pipeline
         warnings.warn(f"could not write object cache {path}: {exc}")
 
