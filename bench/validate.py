@@ -5,12 +5,17 @@
 Judges the 400 BODex Shadow grasps (Menagerie Shadow hand without wrist joints, DexGraspNet
 objects) with the six-disturbance test and writes ``bench/results/validate.json`` (merged with an
 existing file): ``reference.bodex_shadow_gsr`` (%), ``cpu<N>.validations_per_s`` (N = cores),
-plus per-object GSR and the stage counts.
+plus per-object GSR and the stage counts, and the grasp-by-grasp comparison with DexGraspBench's
+own verdicts on the same 400 grasps (``reference_grasps/bodex_shadow_dexgraspbench_verdicts.csv``):
+``reference.agreement`` (%), ``reference.ours_only`` (pass ours, fail theirs),
+``reference.peer_only`` and ``reference.peer_gsr``. ``--disagreements CSV`` lists the grasps that
+differ with both sides' object motion.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import sys
@@ -37,6 +42,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"))
     ap.add_argument("--workers", type=int, default=0, help="0 = all cores")
     ap.add_argument("--limit", type=int, default=0, help="judge only the first N grasps")
+    ap.add_argument("--disagreements", default="", metavar="CSV",
+                    help="write the grasps whose verdict differs from DexGraspBench's")
     args = ap.parse_args(argv)
     data = Path(args.data)
     workers = default_workers(args.workers)
@@ -69,9 +76,27 @@ def main(argv=None) -> dict:
         f"{tag}.validations_per_s": round(len(judged) / elapsed, 3),
         f"{tag}.workers": workers,
     }
+    verdicts_csv = data / "reference_grasps/bodex_shadow_dexgraspbench_verdicts.csv"
+    if verdicts_csv.is_file():
+        root = data / "reference_grasps/bodex_shadow"
+        figures.update(compare_with_peer(judged, root, verdicts_csv, args.disagreements))
     print(json.dumps(figures, indent=2))
     print("wrote", write_results("validate", tag, figures, "cpu"))
     return figures
+
+
+def compare_with_peer(judged, root: Path, verdicts_csv: Path, out_csv: str = "") -> dict:
+    """Confusion counts of our verdicts against DexGraspBench's (``reference.*``); the grasps
+    that differ go to ``out_csv`` with both sides' object motion."""
+    agreement = grasp_io.compare_verdicts(judged, root, verdicts_csv)
+    if out_csv and agreement.differing:
+        with open(out_csv, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(agreement.differing[0]))
+            w.writeheader()
+            w.writerows(agreement.differing)
+    return {"reference.agreement": round(100.0 * agreement.agreement, 2),
+            "reference.ours_only": agreement.ours_only, "reference.peer_only": agreement.peer_only,
+            "reference.peer_gsr": round(100.0 * agreement.peer_gsr, 2)}
 
 
 if __name__ == "__main__":

@@ -78,7 +78,7 @@ def pregrasp_waypoints(val: Validator, root_pos, root_quat, joints,
         m.geom_margin[og] = vc.pregrasp_margin * k / vc.pregrasp_steps
         m.geom_gap[og] = 0.0
         for _ in range(vc.pregrasp_substeps):
-            d.ctrl[sc.actuator_ids] = d.qpos[sc.joint_qpos_adr]
+            d.ctrl[:] = sc.ctrl_for(d.qpos[sc.joint_qpos_adr])
             mujoco.mj_step(m, d)
             d.qpos[ra:ra + 7] = q0[ra:ra + 7]  # hold the root still
             d.qvel[rv:rv + 6] = 0.0
@@ -111,7 +111,7 @@ def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray
             t = j / n_seg
             d.mocap_pos[sc.mocap_id] = (1 - t) * a[:3] + t * b[:3]
             d.mocap_quat[sc.mocap_id] = slerp_np(a[3:7], b[3:7], t)
-            d.ctrl[sc.actuator_ids] = (1 - t) * a[7:] + t * b[7:]
+            d.ctrl[:] = sc.ctrl_for((1 - t) * a[7:] + t * b[7:])
             mujoco.mj_step(m, d, vc.approach_steps)
 
 
@@ -127,7 +127,7 @@ def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarr
     d.qpos[:] = val.qpos_for(start[:3], start[3:7], start[7:])
     d.mocap_pos[sc.mocap_id] = start[:3]
     d.mocap_quat[sc.mocap_id] = start[3:7] / np.linalg.norm(start[3:7])
-    d.ctrl[sc.actuator_ids] = start[7:]
+    d.ctrl[:] = sc.ctrl_for(start[7:])
     mujoco.mj_forward(m, d)
     oa = sc.object_qpos_adr
     p0 = d.qpos[oa:oa + 3].copy()

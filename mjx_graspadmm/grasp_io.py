@@ -311,6 +311,54 @@ def judge_external(hand: HandAsset, records: Sequence[ExternalGrasp],
     return out  # type: ignore[return-value]
 
 
+@dataclasses.dataclass
+class Agreement:
+    """Our verdicts against a peer evaluator's on the same grasps.
+
+    agreement: fraction of grasps with the same verdict; ours_only / peer_only: grasps only our
+    / only their evaluator passes; peer_gsr: their success fraction; differing: one row per
+    differing grasp (path, both verdicts, our stage, both sides' object motion)."""
+
+    agreement: float
+    ours_only: int
+    peer_only: int
+    peer_gsr: float
+    differing: list
+
+
+def compare_verdicts(judged: Sequence[JudgedGrasp], root: str | os.PathLike,
+                     verdicts_csv: str | os.PathLike) -> Agreement:
+    """Compare with DexGraspBench's per-grasp verdicts: a CSV with ``grasp_relpath`` (the grasp
+    file relative to ``root``), ``success`` (0/1), ``delta_pos`` (m), ``delta_angle`` (deg)."""
+    import csv
+
+    with open(verdicts_csv, newline="") as f:
+        peer = {row["grasp_relpath"]: row for row in csv.DictReader(f)}
+    root = Path(root).resolve()
+    same = ours_only = peer_only = peer_pass = 0
+    rows = []
+    for j in judged:
+        rel = Path(j.record.source).resolve().relative_to(root).as_posix()
+        if rel not in peer:
+            raise KeyError(f"{verdicts_csv}: no verdict for {rel}")
+        theirs = peer[rel]
+        p_ok, o_ok = theirs["success"].strip() == "1", bool(j.verdict.passed)
+        peer_pass += p_ok
+        same += p_ok == o_ok
+        ours_only += o_ok and not p_ok
+        peer_only += p_ok and not o_ok
+        if p_ok != o_ok:
+            rows.append({"grasp_relpath": rel, "ours": int(o_ok), "peer": int(p_ok),
+                         "our_stage": j.verdict.stage, "our_direction": j.verdict.direction,
+                         "our_delta_pos": round(j.verdict.displacement_m, 5),
+                         "our_delta_angle": round(j.verdict.rotation_deg, 3),
+                         "peer_delta_pos": float(theirs["delta_pos"]),
+                         "peer_delta_angle": float(theirs["delta_angle"])})
+    n = max(len(judged), 1)
+    return Agreement(agreement=same / n, ours_only=int(ours_only), peer_only=int(peer_only),
+                     peer_gsr=peer_pass / n, differing=rows)
+
+
 def _shift(q, off):
     q = np.array(q, np.float64)
     q[..., :3] += off

@@ -23,7 +23,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from mjx_graspadmm.assets.hands import HandAsset, geom_spheres
+from mjx_graspadmm.assets.hands import PER_JOINT, Actuation, HandAsset, geom_spheres
 from mjx_graspadmm.config import SceneConfig
 
 MOCAP_BODY = "hand_mocap"
@@ -41,7 +41,8 @@ class Scene:
       root_qpos_adr: qpos address of the hand's free joint (7 values: xyz, wxyz).
       joint_qpos_adr: (nj,) qpos addresses of the hand joints, spec order.
       joint_dof_adr: (nj,) dof addresses of the hand joints.
-      actuator_ids: (nj,) position actuator of each hand joint.
+      ctrl_map: (nu, nj) ctrl = ctrl_map @ joint targets: one row per position actuator, a
+        one on its joint or, for a coupled group (``HandAsset.actuation``), on each of its joints.
       mocap_id: mocap index of the weld target of the hand root.
       object_body: body id of the object.
       hand_geoms: (G_h,) collision geoms of the hand.
@@ -57,7 +58,7 @@ class Scene:
     root_qpos_adr: int
     joint_qpos_adr: np.ndarray
     joint_dof_adr: np.ndarray
-    actuator_ids: np.ndarray
+    ctrl_map: np.ndarray
     mocap_id: int
     object_body: int
     hand_geoms: np.ndarray
@@ -75,9 +76,15 @@ class Scene:
         q[self.joint_qpos_adr] = joints
         return q
 
+    def ctrl_for(self, joints: np.ndarray) -> np.ndarray:
+        """(nu,) position targets that hold the hand joints at ``joints`` (nj,)."""
+        return self.ctrl_map @ np.asarray(joints, np.float64)
 
-def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None) -> mujoco.MjSpec:
-    """The hand's MjSpec with visual geoms removed, a free root joint and fresh actuators."""
+
+def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None,
+               actuation: Actuation = PER_JOINT) -> mujoco.MjSpec:
+    """The hand's MjSpec with visual geoms removed, a free root joint and fresh actuators: one
+    position actuator per joint, or per coupled group of ``actuation`` on a fixed tendon."""
     spec = mujoco.MjSpec.from_file(str(hand.mjcf_path))
     # Freeze every body's inertia as compiled from the full model: many hands (the Menagerie
     # ones) take their mass from the visual meshes removed below.
@@ -106,19 +113,43 @@ def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None) -> mujoco
         spec.delete(sensor)
     root = spec.body(hand.root_body)
     root.add_freejoint(name=ROOT_JOINT)
-    for jname, (lo, hi) in zip(hand.joint_names, hand.joint_ranges):
-        joint = spec.joint(jname)
-        if joint_margin is not None:
-            joint.margin = joint_margin
-        act = spec.add_actuator(name=f"act_{jname}", target=jname,
-                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    if joint_margin is not None:
+        for jname in hand.joint_names:
+            spec.joint(jname).margin = joint_margin
+    for group in actuator_groups(hand, actuation):
+        names = [hand.joint_names[j] for j in group]
+        if len(group) == 1:
+            act = spec.add_actuator(name=f"act_{names[0]}", target=names[0],
+                                    trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        else:
+            tendon = spec.add_tendon(name=f"coupling_{names[0]}")
+            for n in names:
+                tendon.wrap_joint(n, 1.0)
+            act = spec.add_actuator(name=f"act_{names[0]}", target=tendon.name,
+                                    trntype=mujoco.mjtTrn.mjTRN_TENDON)
         act.set_to_position(kp=kp)
-        act.ctrlrange = [lo, hi]
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        if actuation.ctrl_limited:
+            act.ctrlrange = hand.joint_ranges[list(group)].sum(axis=0)
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        if actuation.forcerange is not None:
+            act.forcerange = [-actuation.forcerange, actuation.forcerange]
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     mocap = spec.worldbody.add_body(name=MOCAP_BODY, mocap=True)
     mocap.pos = root.pos
     mocap.quat = root.quat
     return spec
+
+
+def actuator_groups(hand: HandAsset, actuation: Actuation) -> list[tuple[int, ...]]:
+    """Joint-index groups, one per actuator, in joint order of each group's first joint."""
+    coupled = {j: g for g in actuation.couplings for j in g}
+    groups = []
+    for j in range(hand.num_joints):
+        if j not in coupled:
+            groups.append((j,))
+        elif coupled[j][0] == j:
+            groups.append(coupled[j])
+    return groups
 
 
 def _add_weld(spec: mujoco.MjSpec, hand: HandAsset, torquescale: float,
@@ -182,12 +213,14 @@ def _capsules_as_spheres(spec: mujoco.MjSpec, spacing: float) -> None:
         geom.contype = _NO_PAIR_CONTYPE
 
 
-def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
+def _finish(spec: mujoco.MjSpec, hand: HandAsset, actuation: Actuation = PER_JOINT) -> Scene:
     model = spec.compile()
     root_j = model.joint(ROOT_JOINT)
     jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.joint_names])
     jd = np.array([model.jnt_dofadr[model.joint(j).id] for j in hand.joint_names])
-    acts = np.array([model.actuator(f"act_{j}").id for j in hand.joint_names])
+    ctrl_map = np.zeros((model.nu, hand.num_joints))
+    for group in actuator_groups(hand, actuation):
+        ctrl_map[model.actuator(f"act_{hand.joint_names[group[0]]}").id, list(group)] = 1.0
     obj = model.body(OBJECT_BODY).id
     hand_ids = {b: model.body(b).id for b in hand.body_names}
     hand_set = set(hand_ids.values())
@@ -199,17 +232,17 @@ def _finish(spec: mujoco.MjSpec, hand: HandAsset) -> Scene:
     if model.body_jntnum[obj] > 0:
         obj_qadr = int(model.jnt_qposadr[model.body_jntadr[obj]])
     return Scene(model=model, root_qpos_adr=int(model.jnt_qposadr[root_j.id]),
-                 joint_qpos_adr=jq, joint_dof_adr=jd, actuator_ids=acts,
+                 joint_qpos_adr=jq, joint_dof_adr=jd, ctrl_map=ctrl_map,
                  mocap_id=int(model.body_mocapid[model.body(MOCAP_BODY).id]), object_body=obj,
                  hand_geoms=hand_geoms, object_geoms=obj_geoms, hand_body_ids=hand_ids,
                  object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int))
 
 
 def _scene_spec(hand: HandAsset, name: str, kp: float, joint_margin: float | None,
-                timestep: float, cone) -> mujoco.MjSpec:
+                timestep: float, cone, actuation: Actuation = PER_JOINT) -> mujoco.MjSpec:
     """The hand's spec (:func:`_hand_spec`) with the options both scenes share: implicit-fast
     integration and no gravity, as in Dexonomy's and DexGraspBench's scenes."""
-    spec = _hand_spec(hand, kp=kp, joint_margin=joint_margin)
+    spec = _hand_spec(hand, kp=kp, joint_margin=joint_margin, actuation=actuation)
     spec.modelname = name
     opt = spec.option
     opt.timestep = timestep
@@ -256,11 +289,12 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
                            friction: float | None = None,
                            torsional_friction: float | None = None) -> Scene:
     """The evaluation scene (DexGraspBench's): elliptic cones, noslip, condim 4, the object on
-    a free joint with mass ``cfg.object_mass`` at ``com``."""
+    a free joint with mass ``cfg.object_mass`` at ``com``; the hand driven as its spec's
+    ``actuation`` says (coupled joints, force limits)."""
     mu = cfg.friction if friction is None else friction
     mu_t = cfg.torsional_friction if torsional_friction is None else torsional_friction
     spec = _scene_spec(hand, f"eval_{hand.name}", cfg.eval_kp, None, cfg.eval_timestep,
-                       mujoco.mjtCone.mjCONE_ELLIPTIC)
+                       mujoco.mjtCone.mjCONE_ELLIPTIC, actuation=hand.actuation)
     opt = spec.option
     opt.noslip_iterations = cfg.eval_noslip_iterations
     opt.impratio = cfg.eval_impratio
@@ -284,4 +318,4 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
     body.ipos = np.asarray(com, dtype=np.float64)
     body.iquat = probe.body_iquat[bid].copy()
     body.inertia = probe.body_inertia[bid] * scale
-    return _finish(spec, hand)
+    return _finish(spec, hand, hand.actuation)

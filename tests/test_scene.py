@@ -8,9 +8,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+import yaml
 from mujoco import mjx
 
-from mjx_graspadmm.assets.hands import load_hand
+from mjx_graspadmm.assets.hands import HANDS_DIR, HandError, load_hand
 from mjx_graspadmm.config import SceneConfig
 from mjx_graspadmm.scene import SPHERE_SUFFIX, build_evaluation_scene, build_optimisation_scene
 
@@ -189,3 +190,56 @@ def test_sphere_chains_cover_their_capsules(opt_scene):
         assert abs(z[0] + half) < 1e-9 and abs(z[-1] - half) < 1e-9
         assert np.diff(z).max() <= 0.005 + 1e-9
         assert r - np.sqrt(r * r - (np.diff(z).max() / 2) ** 2) <= 0.265e-3
+
+
+def _coupled_allegro(tmp_path, actuation: dict):
+    raw = yaml.safe_load((HANDS_DIR / "allegro_right.yaml").read_text())
+    raw["mjcf"] = str(HANDS_DIR / raw["mjcf"])
+    raw["actuation"] = actuation
+    path = tmp_path / "coupled.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return load_hand(spec=path)
+
+
+def test_coupled_actuation_drives_the_sum_with_a_force_limit(tmp_path, hand):
+    """A spec ``actuation`` coupling (the Shadow hand's J2 + J1 as DexGraspBench drives it): one
+    tendon actuator on the sum, |force| <= forcerange, no ctrlrange; the optimisation scene
+    keeps one actuator per joint."""
+    coupled = _coupled_allegro(tmp_path, {"couplings": [["ffj2", "ffj3"]], "forcerange": 0.2,
+                                          "ctrl_limited": False})
+    cfg = SceneConfig()
+    box = [np.array([[x, y, z] for x in (-.02, .02) for y in (-.02, .02) for z in (-.02, .02)])]
+    ev = build_evaluation_scene(coupled, box, np.zeros(3), cfg)
+    assert ev.model.nu == hand.num_joints - 1 and ev.model.ntendon == 1
+    assert build_optimisation_scene(coupled, box, cfg).model.nu == hand.num_joints
+    joints = np.linspace(0.1, 0.4, hand.num_joints)
+    ctrl = ev.ctrl_for(joints)
+    assert ctrl.shape == (hand.num_joints - 1,)
+    assert abs(ctrl[2] - (joints[2] + joints[3])) < 1e-12 and abs(ctrl[0] - joints[0]) < 1e-12
+    m = ev.model
+    assert not m.actuator_ctrllimited.any() and np.allclose(m.actuator_forcerange, [-0.2, 0.2])
+    d = mujoco.MjData(m)
+    d.qpos[:] = ev.qpos_for(np.array([0.0, 0.0, 0.3]), np.array([1.0, 0, 0, 0]), joints)
+    d.mocap_pos[ev.mocap_id] = [0.0, 0.0, 0.3]
+    d.ctrl[:] = ctrl + 3.0          # far past the targets: every actuator saturates
+    mujoco.mj_forward(m, d)
+    assert np.allclose(np.abs(d.actuator_force), 0.2, atol=1e-9)
+    # The tendon puts the same torque on both coupled joints.
+    dof2, dof3 = ev.joint_dof_adr[2], ev.joint_dof_adr[3]
+    assert abs(d.qfrc_actuator[dof2] - d.qfrc_actuator[dof3]) < 1e-9
+    assert abs(d.qfrc_actuator[dof2] - 0.2) < 1e-9
+    default = build_evaluation_scene(hand, box, np.zeros(3), cfg)
+    assert default.model.nu == hand.num_joints and default.model.actuator_ctrllimited.all()
+    assert np.allclose(default.ctrl_map, np.eye(hand.num_joints))
+
+
+@pytest.mark.parametrize("actuation, message", [
+    ({"couplings": [["ffj2", "nope"]]}, "unknown joint 'nope'"),
+    ({"couplings": [["ffj2", "ffj3"], ["ffj3", "mfj0"]]}, "lists joint 'ffj3' twice"),
+    ({"couplings": [["ffj2"]]}, "list >= 2 joints"),
+    ({"forcerange": -1}, "forcerange must be a positive number"),
+    ({"gain": 3}, "actuation must be a mapping with keys"),
+])
+def test_actuation_spec_errors_name_the_problem(tmp_path, actuation, message):
+    with pytest.raises(HandError, match=message):
+        _coupled_allegro(tmp_path, actuation)

@@ -2,7 +2,9 @@
 
 A hand spec names the root body (which gets a free joint in every scene), the actuated joints in
 qpos order, body groups (fingers and palm; templates require groups to touch), and contact
-candidates: named points with outward normals in their body's frame. Any MJCF + spec pair works,
+candidates: named points with outward normals in their body's frame. An optional ``actuation``
+section says how the real hand drives its joints in the evaluation scene (:class:`Actuation`).
+Any MJCF + spec pair works,
 no code changes; :func:`load_hand` rejects a spec that does not match its MJCF with a
 :class:`HandError` naming the file and the bad entry.
 
@@ -30,6 +32,29 @@ class HandError(ValueError):
     """The hand MJCF or its spec is invalid; the message names the file and the entry."""
 
 
+@dataclasses.dataclass(frozen=True)
+class Actuation:
+    """How the evaluation scene drives the hand (spec section ``actuation``; the optimisation
+    scene always gives each joint its own position actuator).
+
+    couplings: joint-index tuples driven by one position actuator on the sum of their angles
+      (a fixed tendon with coefficient 1, as the Shadow hand's J1 + J2 of each finger in the
+      MuJoCo Menagerie model and in DexGraspBench's evaluator); every other joint has its own.
+    forcerange: |actuator force| limit (N·m), None = unlimited. DexGraspBench's Shadow hand
+      file sets 3; its Allegro file sets none.
+    ctrl_limited: targets clipped to the joint ranges (sum of the ranges for a coupling), as
+      the Allegro file's ``ctrlrange``; DexGraspBench's Shadow file sets no ``ctrlrange``.
+    """
+
+    couplings: tuple[tuple[int, ...], ...] = ()
+    forcerange: float | None = None
+    ctrl_limited: bool = True
+
+
+# One actuator per joint, targets clipped to the joint ranges, no force limit.
+PER_JOINT = Actuation()
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class HandAsset:
     """A hand ready for scene building.
@@ -46,6 +71,7 @@ class HandAsset:
       candidate_bodies: (C,) body name of each candidate.
       candidate_points: (C, 3) points in their body frame (m).
       candidate_normals: (C, 3) unit outward normals in their body frame.
+      actuation: how the evaluation scene drives the joints.
     """
 
     name: str
@@ -60,6 +86,7 @@ class HandAsset:
     candidate_bodies: tuple[str, ...]
     candidate_points: np.ndarray
     candidate_normals: np.ndarray
+    actuation: Actuation = PER_JOINT
 
     @property
     def num_joints(self) -> int:
@@ -110,7 +137,8 @@ def resolve_hand(hand: str) -> tuple[Path, Path]:
 
 # The keys a hand spec may have (any other is a typo, reported before anything is loaded).
 SPEC_KEYS = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
-             "point_tolerance"}
+             "point_tolerance", "actuation"}
+ACTUATION_KEYS = {"couplings", "forcerange", "ctrl_limited"}
 
 
 def _read_spec(spec_path: Path) -> dict:
@@ -167,6 +195,32 @@ def _joints(model: mujoco.MjModel, joints: list[str], where: str):
     ranges = np.array([model.jnt_range[j] if model.jnt_limited[j] else (-np.pi, np.pi)
                        for j in jids], dtype=np.float64)
     return joints, ranges
+
+
+def _actuation(raw, joints: list[str], where: str) -> Actuation:
+    if raw is None:
+        return PER_JOINT
+    if not isinstance(raw, dict) or set(raw) - ACTUATION_KEYS:
+        raise HandError(f"{where}: actuation must be a mapping with keys {sorted(ACTUATION_KEYS)}")
+    couplings, seen = [], set()
+    for group in raw.get("couplings", []) or []:
+        if not isinstance(group, (list, tuple)) or len(group) < 2:
+            raise HandError(f"{where}: actuation.couplings entry {group!r}: list >= 2 joints")
+        for j in group:
+            if j not in joints:
+                raise HandError(f"{where}: actuation.couplings names unknown joint {j!r}")
+            if j in seen:
+                raise HandError(f"{where}: actuation.couplings lists joint {j!r} twice")
+            seen.add(j)
+        couplings.append(tuple(joints.index(j) for j in group))
+    force = raw.get("forcerange")
+    if force is not None and not (isinstance(force, (int, float)) and force > 0):
+        raise HandError(f"{where}: actuation.forcerange must be a positive number or null")
+    limited = raw.get("ctrl_limited", True)
+    if not isinstance(limited, bool):
+        raise HandError(f"{where}: actuation.ctrl_limited must be true or false")
+    return Actuation(couplings=tuple(couplings),
+                     forcerange=None if force is None else float(force), ctrl_limited=limited)
 
 
 def _groups(groups_raw, body_ids: dict, where: str) -> dict[str, tuple[str, ...]]:
@@ -247,7 +301,8 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
         root_body=root, joint_names=tuple(joints), joint_ranges=ranges,
         body_names=tuple(hand_bodies), groups=groups, candidate_names=tuple(names),
         candidate_bodies=tuple(bodies), candidate_points=np.array(points),
-        candidate_normals=np.array(normals))
+        candidate_normals=np.array(normals),
+        actuation=_actuation(raw.get("actuation"), joints, where))
 
 
 def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:

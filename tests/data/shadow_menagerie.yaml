@@ -27,3 +27,10 @@ contact_candidates:
   lf_middle_pad:   {body: rh_lfmiddle,   point: [0, -0.009, 0.0125], normal: [0, -1, 0]}
   th_middle_pad:   {body: rh_thmiddle,   point: [0.009, 0, 0.012], normal: [1, 0, 0]}
   palm_center:     {body: rh_palm,       point: [-0.002, -0.012, 0.038], normal: [0, -1, 0]}
+# Driven as DexGraspBench's Shadow hand file drives it (assets/hand/shadow/right_hand.xml @
+# 1e7a5a6f): J2 + J1 of each finger on one tendon actuator, as in the Menagerie model and the
+# real hand; every actuator kp 5 (SceneConfig.eval_kp), |force| <= 3, no ctrlrange.
+actuation:
+  couplings: [[rh_FFJ2, rh_FFJ1], [rh_MFJ2, rh_MFJ1], [rh_RFJ2, rh_RFJ1], [rh_LFJ2, rh_LFJ1]]
+  forcerange: 3.0
+  ctrl_limited: false
