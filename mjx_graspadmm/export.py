@@ -5,18 +5,23 @@
 Each grasp becomes one ``.npy`` file holding a pickled dict (``np.save``; load with
 ``np.load(path, allow_pickle=True).item()``), at
 ``<out>/<object>/scale<size x 100>_pose000/<attempt>.npy`` (the reference files' layout).
-The object stays at the origin, so the world frame is the object frame: ``obj_pose`` is the
-identity ``[0, 0, 0, 1, 0, 0, 0]`` and ``obj_scale`` the object size (m, bounding-box
-half-diagonal of the normalised mesh). Every qpos is ``[x, y, z, qw, qx, qy, qz, joints...]``
-with the joints in the hand spec's order (for the built-in Allegro: the MuJoCo Menagerie
-model's order, root = its ``palm`` body with a free joint).
+``obj_pose`` is the identity ``[0, 0, 0, 1, 0, 0, 0]``. Every qpos is
+``[x, y, z, qw, qx, qy, qz, joints...]`` with the joints in the hand spec's order (for the
+built-in Allegro: the MuJoCo Menagerie model's order).
 
 - ``dexonomy``: ``grasp_qpos`` (1, 7+nj), ``squeeze_qpos`` (1, 7+nj), ``pregrasp_qpos``
   (k, 7+nj) far -> near, ``obj_pose``, ``obj_scale``, ``obj_name``, ``hand_cbody`` (m,) contact
   body names, ``hand_cpn_w`` (m, 6) hand contact points + outward normals in the world,
   ``obj_cpn_w`` (m, 6) object contact points + inward normals, ``tmpl_name``.
+  The world frame is our object frame, ``obj_scale`` the object size (m, bounding-box
+  half-diagonal of the normalised mesh) and the root our ``root_body`` with a free joint.
 - ``dexgraspbench``: ``obj_path``, ``obj_scale``, ``obj_pose`` (7), 1-D ``pregrasp_qpos`` (the
-  farthest pregrasp waypoint), ``grasp_qpos``, ``squeeze_qpos``.
+  farthest pregrasp waypoint), ``grasp_qpos``, ``squeeze_qpos``, in DexGraspBench's own frames
+  so its evaluator reads them unchanged (:mod:`mjx_graspadmm.peer_frames`): ``obj_path`` is the
+  object folder (the DexGraspNet folder it came from, else one written under
+  ``<out>/objects/<name>``), ``obj_scale`` multiplies that folder's meshes as stored, hand poses
+  are shifted to match, and the root is the hand file's world frame, on which DexGraspBench puts
+  the free joint.
 
 Only grasps that passed validation are exported unless ``--all`` is given (then every attempt
 with a finite pose; squeeze/pregrasp fall back to the grasp pose where validation never built
@@ -33,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_graspadmm import dataset as ds
+from mjx_graspadmm import peer_frames
 from mjx_graspadmm.rotations import quat_to_mat_np
 
 FORMATS = ("dexonomy", "dexgraspbench")
@@ -85,8 +91,11 @@ def _save_npy_atomic(path: Path, obj: dict) -> None:
 
 
 def grasp_dicts(unit: dict, fmt: str, include_all: bool = False, fk: HandFK | None = None,
-                obj_path: str = ""):
-    """(attempt index, dict) for every exported grasp of one loaded object-size file."""
+                frame: peer_frames.ObjectFrame | None = None,
+                root_offset: np.ndarray | None = None):
+    """(attempt index, dict) for every exported grasp of one loaded object-size file;
+    ``frame`` and ``root_offset`` (:mod:`mjx_graspadmm.peer_frames`) place ``dexgraspbench``
+    grasps in the peer's object and hand frames (None: ours)."""
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r} (known: {FORMATS})")
     q = np.asarray(unit["grasp_qpos"], np.float64)
@@ -101,9 +110,14 @@ def grasp_dicts(unit: dict, fmt: str, include_all: bool = False, fk: HandFK | No
         k = int(unit["pregrasp_count"][i])
         pre = unit["pregrasp_qpos"][i, :k] if k else g[None]
         if fmt == "dexgraspbench":
-            yield int(i), {"obj_path": obj_path, "obj_scale": size, "obj_pose": IDENTITY_POSE,
-                           "pregrasp_qpos": pre[0].copy(), "grasp_qpos": g.copy(),
-                           "squeeze_qpos": np.asarray(sq, np.float64).copy()}
+            shift = np.zeros(3) if frame is None else frame.shift(size)
+            off = IDENTITY_POSE if root_offset is None else root_offset
+            def peer(q):
+                return peer_frames.to_peer_root(q, off, shift)
+            yield int(i), {"obj_path": "" if frame is None else frame.obj_path,
+                           "obj_scale": size if frame is None else frame.obj_scale(size),
+                           "obj_pose": IDENTITY_POSE, "pregrasp_qpos": peer(pre[0]),
+                           "grasp_qpos": peer(g), "squeeze_qpos": peer(sq)}
             continue
         mask = np.asarray(unit["contact_mask"][i], bool)
         bidx = np.asarray(unit["contact_body"][i])[mask]
@@ -130,24 +144,48 @@ def export_run(run_dir, fmt: str, out=None, include_all: bool = False, hand=None
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "export" / fmt
     manifest = ds.read_manifest(run_dir) or {}
-    sources = {o["name"]: (o.get("sources") or [""])[0] for o in manifest.get("objects", [])}
-    fk = None
-    if fmt == "dexonomy":
-        if hand is None:
-            from mjx_graspadmm.assets.hands import load_hand
-            h = manifest.get("hand", {})
-            hand = (load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec")
-                    else load_hand("allegro_right"))
-        fk = HandFK(hand)
+    entries = {o["name"]: o for o in manifest.get("objects", [])}
+    if hand is None:
+        from mjx_graspadmm.assets.hands import load_hand
+        h = manifest.get("hand", {})
+        hand = (load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec")
+                else load_hand("allegro_right"))
+    fk = HandFK(hand) if fmt == "dexonomy" else None
+    offset = peer_frames.root_offset(hand) if fmt == "dexgraspbench" else None
+    frames: dict = {}
     written = []
     for path in ds.find_units(run_dir):
         unit = ds.load_unit(path)
-        folder = f"{ds.safe_name(unit['object'])}/{scale_folder(float(unit['size']))}"
-        for i, d in grasp_dicts(unit, fmt, include_all, fk, sources.get(str(unit["object"]), "")):
+        name = str(unit["object"])
+        folder = f"{ds.safe_name(name)}/{scale_folder(float(unit['size']))}"
+        if fmt == "dexgraspbench" and name not in frames:
+            entry = {"sources": [], **entries.get(name, {}), "name": name}
+            frames[name] = peer_frames.object_frame(
+                entry, lambda e=entry: _object_asset(run_dir, e), out / "objects")
+        for i, d in grasp_dicts(unit, fmt, include_all, fk, frames.get(name), offset):
             p = ds.inside(out, f"{folder}/{i}.npy")
             _save_npy_atomic(p, d)
             written.append(p)
     return written
+
+
+def _object_asset(run_dir: Path, entry: dict):
+    """The run's asset of a manifest object, loaded as the run loaded it (through the object
+    cache; built-ins rebuilt): from its folder when it came from one, else from its file."""
+    from mjx_graspadmm.config import load_config
+
+    cfg = load_config(run_dir / "config.yaml") if (run_dir / "config.yaml").is_file() else None
+    ocfg = cfg.objects if cfg is not None else None
+    src = (entry.get("sources") or [""])[0]
+    if src.startswith("builtin:"):
+        from mjx_graspadmm.assets.procedural import builtin_object
+        return builtin_object(src.split(":", 1)[1], ocfg)
+    from mjx_graspadmm.assets.objects import load_object
+    surface = Path(src)
+    for folder in (surface.parent, surface.parent.parent):   # <obj>/x.obj, <obj>/mesh/x.obj
+        if folder.name == entry["name"] and folder.is_dir():
+            return load_object(folder, ocfg)
+    return load_object(surface, ocfg)
 
 
 def main(argv=None) -> int:

@@ -13,6 +13,9 @@ from mjx_graspadmm.run_config import config_fingerprint, versions
 def _object_entry(o, units, state) -> dict:
     """One object's manifest entry: its status and that of each of its sizes."""
     e = {"name": o.name, "sources": list(o.sources), "content_hash": o.content_hash}
+    if o.asset is not None:  # original = normalised * norm_scale + norm_center (exports)
+        e.update(norm_center=[float(x) for x in o.asset.norm_center],
+                 norm_scale=float(o.asset.norm_scale))
     if not o.ok:
         e.update(status="failed", reason=o.reason, sizes={})
         return e

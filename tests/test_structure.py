@@ -125,6 +125,7 @@ LAYERS = (("config", "config_rules", "fileio"),
           ("validate", "disturbance", "validate_pool"),
           ("dataset", "schema", "metrics", "distributed"),
           ("run_config", "stages", "run_state", "report", "pipeline"),
+          ("peer_frames",),
           ("merge", "export", "grasp_io", "render", "run"))
 
 
