@@ -106,10 +106,13 @@ def object_frame(entry: dict, load_asset, objects_dir: Path) -> ObjectFrame:
     ``norm_scale``). ``load_asset()`` returns the object's asset when a folder must be written
     under ``objects_dir``."""
     folder = dexgraspnet_folder(entry.get("sources") or [])
-    if folder is not None and "norm_scale" in entry:
-        h = float(entry["norm_scale"])
-        return ObjectFrame(str(folder.resolve()), 1.0 / h,
-                           np.asarray(entry["norm_center"], np.float64) / h)
+    if folder is not None:
+        if "norm_scale" in entry:
+            center, h = np.asarray(entry["norm_center"], np.float64), float(entry["norm_scale"])
+        else:  # a manifest from before norm_center / norm_scale were recorded
+            asset = load_asset()
+            center, h = np.asarray(asset.norm_center, np.float64), float(asset.norm_scale)
+        return ObjectFrame(str(folder.resolve()), 1.0 / h, center / h)
     from mjx_graspadmm.dataset import safe_name
     out = write_object_folder(load_asset(), objects_dir / safe_name(entry["name"]))
     return ObjectFrame(str(out.resolve()), 1.0, np.zeros(3))

@@ -1,0 +1,164 @@
+"""Replay a finished run in DexGraspBench's own evaluator and compare verdicts grasp by grasp.
+
+    python bench/replay.py RUN_DIR --dexgraspbench DIR [--python PY] [--hand allegro]
+                           [--workers 2] [--label NAME]
+
+Exports the run with ``python -m mjx_graspadmm.export --format dexgraspbench --all`` (no
+conversion afterwards), puts the files at ``DIR/output/<exp>_<hand>/graspdata`` and runs the
+evaluator as its README says (``python src/main.py task=eval exp_name=<exp> hand=<hand>``, from
+``DIR`` with the interpreter ``PY`` of its own environment: it pins mujoco 3.3.2 and numpy
+1.26). DexGraspBench is not a dependency: point ``--dexgraspbench`` at a checkout of
+JYChen18/DexGraspBench @ 1e7a5a6f whose ``third_party/mujoco_menagerie`` holds the Menagerie
+hands.
+
+The comparison covers the attempts our validator simulated (stage ``ok`` or ``disturbance``:
+they have our squeeze and pregrasp poses); attempts that our post-filters rejected before the
+simulation have no squeeze pose to replay. Writes ``bench/results/replay.json`` under
+``<hand>[.<label>].*``: ``agreement`` (%), ``ours_only`` (pass ours, fail theirs),
+``peer_only``, ``ours_gsr`` and ``peer_gsr`` (% of the compared grasps), ``grasps``,
+``peer_pene_over_1mm`` (our passing grasps that the peer measures penetrating the object by
+more than 1 mm) and ``peer_pene_over_1mm_pct`` (% of our passing grasps), ``peer_pene_max_mm``.
+
+``--rejudge`` also runs our evaluator alone on the exported files (the six-disturbance test from
+the files' own pregrasp / grasp / squeeze, no post-filters, as for the BODex reference grasps)
+and compares it with the peer's on every exported grasp: ``<hand>.evaluator.*``, the evaluator
+against the evaluator, apart from the run's post-filters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import numpy as np  # noqa: E402
+
+from bench.common import write_results  # noqa: E402
+from mjx_graspadmm import dataset as ds  # noqa: E402
+from mjx_graspadmm import export  # noqa: E402
+
+SIMULATED = ("ok", "disturbance")
+
+
+def our_verdicts(run_dir: Path) -> dict:
+    """relpath ``<object>/<scale folder>/<i>.npy`` -> (passed, stage) of every attempt."""
+    out = {}
+    for path in ds.find_units(run_dir):
+        u = ds.load_unit(path)
+        folder = f"{ds.safe_name(str(u['object']))}/{export.scale_folder(float(u['size']))}"
+        for i, (ok, stage) in enumerate(zip(u["passed"], u["stage"])):
+            out[f"{folder}/{i}.npy"] = (bool(ok), str(stage))
+    return out
+
+
+def run_peer(dgb: Path, python: str, hand: str, grasp_dir: Path, workers: int) -> dict:
+    """DexGraspBench's verdicts: relpath -> its evaluation dict (succ_flag, ho_pene, ...)."""
+    exp = f"mjxreplay{os.getpid()}"
+    save = dgb / "output" / f"{exp}_{hand}"
+    save.mkdir(parents=True, exist_ok=False)
+    (save / "graspdata").symlink_to(grasp_dir.resolve(), target_is_directory=True)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "OPENBLAS_NUM_THREADS": "1"}
+    env.pop("JAX_PLATFORMS", None)
+    cmd = [python, "src/main.py", "task=eval", f"exp_name={exp}", f"hand={hand}",
+           f"n_worker={workers}"]
+    print("running", " ".join(cmd), "in", dgb, flush=True)
+    subprocess.run(cmd, cwd=dgb, env=env, check=True)
+    results = {}
+    root = save / "evaluation"
+    for p in glob.glob(str(root / "**" / "*.npy"), recursive=True):
+        rel = Path(p).relative_to(root).as_posix()
+        results[rel] = np.load(p, allow_pickle=True).item()
+    return results
+
+
+def compare(ours: dict, peer: dict) -> dict:
+    """The figures over the attempts our validator simulated and the peer evaluated."""
+    keys = sorted(k for k, (_, stage) in ours.items() if stage in SIMULATED and k in peer)
+    o = np.array([ours[k][0] for k in keys], bool)
+    p = np.array([bool(peer[k]["succ_flag"]) for k in keys], bool)
+    pene = np.array([float(peer[k].get("ho_pene", np.nan)) for k in keys])
+    n = max(len(keys), 1)
+    deep = o & (pene > 1e-3)
+    return {"grasps": len(keys), "agreement": round(100.0 * float(np.mean(o == p)), 2),
+            "ours_only": int(np.sum(o & ~p)), "peer_only": int(np.sum(~o & p)),
+            "ours_gsr": round(100.0 * o.sum() / n, 2), "peer_gsr": round(100.0 * p.sum() / n, 2),
+            "peer_pene_over_1mm": int(deep.sum()),
+            "peer_pene_over_1mm_pct": round(100.0 * deep.sum() / max(o.sum(), 1), 2),
+            "peer_pene_max_mm": round(1e3 * float(np.nanmax(np.where(o, pene, 0.0))), 3)
+            if len(keys) else 0.0,
+            "differing": [k for k, a, b in zip(keys, o, p) if a != b]}
+
+
+def rejudge(files: list, run_dir: Path, peer: dict, out: Path) -> dict:
+    """Our evaluator on the exported files against the peer's verdicts on the same files."""
+    from collections import defaultdict
+
+    from mjx_graspadmm import grasp_io, peer_frames
+    from mjx_graspadmm.assets.hands import load_hand
+    from mjx_graspadmm.config import load_config
+
+    manifest = ds.read_manifest(run_dir) or {}
+    h = manifest.get("hand", {})
+    hand = load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec") else load_hand("allegro_right")
+    cfg = load_config(run_dir / "config.yaml")
+    records = grasp_io.load_grasps(files)
+    by_root = defaultdict(list)
+    for r, f in zip(records, files):
+        by_root[Path(str(np.load(f, allow_pickle=True).item()["obj_path"])).parent].append(r)
+    ours = {}
+    for root, recs in by_root.items():
+        for j in grasp_io.judge_external(hand, recs, root, cfg,
+                                         hand_root_offset=peer_frames.root_offset(hand)):
+            ours[Path(j.record.source).relative_to(out).as_posix()] = (j.verdict.passed, "ok")
+    figs = compare(ours, peer)
+    figs.pop("differing")
+    return figs
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir")
+    ap.add_argument("--dexgraspbench", required=True, help="DexGraspBench checkout (1e7a5a6f)")
+    ap.add_argument("--python", default="python", help="the interpreter of its environment")
+    ap.add_argument("--hand", default="allegro", help="its hand config name")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--label", default="")
+    ap.add_argument("--out", default="", help="export folder (default RUN_DIR/export/replay)")
+    ap.add_argument("--rejudge", action="store_true",
+                    help="also judge the exported files with our evaluator alone")
+    args = ap.parse_args(argv)
+    run_dir, dgb = Path(args.run_dir), Path(args.dexgraspbench).resolve()
+    if not (dgb / "src" / "main.py").is_file():
+        raise SystemExit(f"{dgb}: not a DexGraspBench checkout (no src/main.py)")
+    out = Path(args.out) if args.out else run_dir / "export" / "replay"
+    paths = export.export_run(run_dir, "dexgraspbench", out, include_all=True)
+    print(f"exported {len(paths)} grasps to {out}", flush=True)
+    t0 = time.perf_counter()   # (the written object folders under out/objects hold no .npy)
+    peer = run_peer(dgb, args.python, args.hand, out, args.workers)
+    wall = time.perf_counter() - t0
+    figs = compare(our_verdicts(run_dir), peer)
+    differing = figs.pop("differing")
+    prefix = args.hand + (f".{args.label}" if args.label else "")
+    figures = {f"{prefix}.{k}": v for k, v in figs.items()}
+    figures[f"{prefix}.peer_seconds_per_grasp"] = round(wall / max(len(peer), 1), 3)
+    if args.rejudge:
+        figures.update({f"{prefix}.evaluator.{k}": v for k, v in
+                        rejudge([Path(p) for p in paths], run_dir, peer, out).items()})
+    print(json.dumps(figures, indent=2))
+    print("differing:", *differing, sep="\n  ")
+    print("wrote", write_results("replay", "cpu", figures, "cpu"))
+    return figures
+
+
+if __name__ == "__main__":
+    main()
