@@ -99,7 +99,7 @@ def compare(ours: dict, peer: dict) -> dict:
             "differing": [k for k, a, b in zip(keys, o, p) if a != b]}
 
 
-def rejudge(files: list, run_dir: Path, peer: dict, out: Path) -> dict:
+def rejudge(files: list, run_dir: Path, peer: dict, out: Path, overrides=()) -> dict:
     """Our evaluator on the exported files against the peer's verdicts on the same files."""
     from collections import defaultdict
 
@@ -110,7 +110,7 @@ def rejudge(files: list, run_dir: Path, peer: dict, out: Path) -> dict:
     manifest = ds.read_manifest(run_dir) or {}
     h = manifest.get("hand", {})
     hand = load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec") else load_hand("allegro_right")
-    cfg = load_config(run_dir / "config.yaml")
+    cfg = load_config(run_dir / "config.yaml", overrides)
     records = grasp_io.load_grasps(files)
     by_root = defaultdict(list)
     for r, f in zip(records, files):
@@ -136,6 +136,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default="", help="export folder (default RUN_DIR/export/replay)")
     ap.add_argument("--rejudge", action="store_true",
                     help="also judge the exported files with our evaluator alone")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config overrides of that evaluator (on the run's config)")
     args = ap.parse_args(argv)
     run_dir, dgb = Path(args.run_dir), Path(args.dexgraspbench).resolve()
     if not (dgb / "src" / "main.py").is_file():
@@ -153,7 +155,7 @@ def main(argv=None) -> dict:
     figures[f"{prefix}.peer_seconds_per_grasp"] = round(wall / max(len(peer), 1), 3)
     if args.rejudge:
         figures.update({f"{prefix}.evaluator.{k}": v for k, v in
-                        rejudge([Path(p) for p in paths], run_dir, peer, out).items()})
+                        rejudge([Path(p) for p in paths], run_dir, peer, out, args.set).items()})
     print(json.dumps(figures, indent=2))
     print("differing:", *differing, sep="\n  ")
     print("wrote", write_results("replay", "cpu", figures, "cpu"))

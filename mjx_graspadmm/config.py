@@ -117,6 +117,12 @@ class SceneConfig:
     eval_noslip_iterations: int = 2
     eval_impratio: float = 10.0
     eval_weld_solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    # Contact softness DexGraspBench sets on every hand geom of its evaluation scene (its
+    # MjHO._add_hand: the Shadow hand file's values, "larger force with smaller
+    # penetration"; the last two solimp values stay MuJoCo's); the object keeps MuJoCo's
+    # defaults and MuJoCo averages the two sides.
+    eval_hand_solref: tuple[float, float] = (0.005, 1.0)
+    eval_hand_solimp: tuple[float, float, float, float, float] = (0.5, 0.99, 0.0001, 0.5, 2.0)
     # Object mass in evaluation (kg) and its sliding / torsional friction (DexGraspBench; the
     # paper's hard variant lowers the friction to 0.5 ... 0.1 with no torsion).
     object_mass: float = 0.1
@@ -230,6 +236,10 @@ class ValidateConfig:
     # External grasps (peer files): only penetration deeper than this (m) is rejected before
     # the disturbance test, as DexGraspBench's "severe penetration" check.
     external_max_penetration: float = 0.01
+    # The MJCF whose collision geometry validation judges on: "" = the hand's own; else a model
+    # of the same hand (same joints and bodies), e.g. the MuJoCo Menagerie model of the real
+    # hand, so the grasps are free of penetration on it and replay in the peers' evaluators.
+    hand_mjcf: str = ""
 
 
 @dataclass(frozen=True)

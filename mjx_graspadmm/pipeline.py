@@ -74,7 +74,7 @@ class Pipeline:
         import jax
 
         from mjx_graspadmm import init
-        from mjx_graspadmm.assets.hands import load_hand
+        from mjx_graspadmm.assets.hands import load_hand, validation_hand
         from mjx_graspadmm.assets.templates import load_templates, stack_templates
 
         from mjx_graspadmm import distributed
@@ -85,6 +85,7 @@ class Pipeline:
         self.backend = jax.default_backend()
         self.cfg, self.profile = effective_config(cfg, self.backend, objects is not None)
         self.hand = hand if hand is not None else load_hand(cfg.run.hand)
+        validation_hand(self.hand, cfg.validate.hand_mjcf)  # a bad model stops here, not mid-run
         t = cfg.run.templates.strip()
         if t and Path(t).is_dir():
             tmpl = load_templates(self.hand, folder=t)

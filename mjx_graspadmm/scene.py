@@ -303,6 +303,8 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
         geom.condim = 4
         geom.friction = friction3
         geom.margin = 0.0
+        geom.solref = list(cfg.eval_hand_solref)
+        geom.solimp = list(cfg.eval_hand_solimp)
     _add_weld(spec, hand, 1.0, solimp=cfg.eval_weld_solimp)
     body = spec.worldbody.add_body(name=OBJECT_BODY)
     body.add_freejoint(name=OBJECT_JOINT)

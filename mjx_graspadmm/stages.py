@@ -137,6 +137,7 @@ def validate_survivors(hand, templates, scaled, res: dict, errors: np.ndarray,
     """Stage per candidate and the verdict arrays (numpy, :func:`schema.empty_verdicts`'
     keys), the GPU filter's survivors validated on the CPU with ``cfg``'s validation
     settings (a benchmark may pass another friction)."""
+    from mjx_graspadmm.assets.hands import validation_hand
     from mjx_graspadmm.validate import Grasps, Validator
 
     n = len(res["root_pos"])
@@ -151,7 +152,8 @@ def validate_survivors(hand, templates, scaled, res: dict, errors: np.ndarray,
     todo = np.nonzero(gpu_pass)[0]
     if len(todo):
         quat = res["root_quat"].astype(np.float64)
-        val = Validator(hand, scaled.pieces, scaled.center_of_mass, cfg)
+        val = Validator(validation_hand(hand, cfg.validate.hand_mjcf), scaled.pieces,
+                        scaled.center_of_mass, cfg)
         q = quat[todo] / np.linalg.norm(quat[todo], axis=1, keepdims=True)
         grasps = Grasps(res["root_pos"][todo], q, res["joints"][todo])
         req = [[g for g, on in zip(templates.group_names, templates.required[t]) if on]

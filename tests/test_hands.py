@@ -122,3 +122,20 @@ def test_builtin_hand_copied_elsewhere_still_loads(tmp_path):
         shutil.copy(HANDS_DIR / f, tmp_path / f)
     hand = load_hand(f"{tmp_path / 'allegro_right.xml'}:{tmp_path / 'allegro_right.yaml'}")
     assert hand.mjcf_path == (tmp_path / "allegro_right.xml").resolve()
+
+
+def test_validation_hand_is_the_real_hands_collision_model(shared_data):
+    """``validate.hand_mjcf``: the built-in spec on the Menagerie Allegro (its box links) keeps
+    the joints and bodies; a model of another hand is refused, naming the key."""
+    from mjx_graspadmm.assets.hands import validation_hand
+
+    hand = load_hand("allegro_right")
+    assert validation_hand(hand, "") is hand
+    real = validation_hand(hand, shared_data / MENAGERIE_ALLEGRO)
+    assert real.joint_names == hand.joint_names and set(real.body_names) == set(hand.body_names)
+    m = real.model()
+    boxes = sum(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX for g in range(m.ngeom)
+                if m.geom_contype[g] or m.geom_conaffinity[g])
+    assert boxes >= 13   # the Menagerie's finger links and palm are boxes
+    with pytest.raises(HandError, match="validate.hand_mjcf"):
+        validation_hand(hand, shared_data / "hands/leap_hand/right_hand.xml")

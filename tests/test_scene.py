@@ -70,6 +70,10 @@ def test_evaluation_scene_follows_protocol(hand):
     assert np.allclose(m.body_ipos[ev.object_body], [0, 0, 0.004])
     assert m.jnt_type[m.body_jntadr[ev.object_body]] == mujoco.mjtJoint.mjJNT_FREE
     assert np.allclose(m.eq_solimp[0], [0.9, 0.95, 0.001, 0.5, 2.0])
+    # DexGraspBench's contact softness on every hand geom; the object keeps MuJoCo's defaults.
+    assert np.allclose(m.geom_solref[ev.hand_geoms], [0.005, 1.0])
+    assert np.allclose(m.geom_solimp[ev.hand_geoms], [0.5, 0.99, 0.0001, 0.5, 2.0])
+    assert np.allclose(m.geom_solref[ev.object_geoms], [0.02, 1.0])
     low = build_evaluation_scene(hand, PIECES, np.zeros(3), SceneConfig(), friction=0.1,
                                  torsional_friction=0.0)
     assert np.allclose(low.model.geom_friction[:, :2], [0.1, 0.0])

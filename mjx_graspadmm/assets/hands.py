@@ -14,6 +14,7 @@ Built-in hands live in ``scenes/hands/<name>.xml`` + ``<name>.yaml``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 from typing import Mapping
 
@@ -273,9 +274,11 @@ def _candidates(model: mujoco.MjModel, body_ids: dict, cands, tol: float, where:
 
 
 def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
-              spec: str | Path | None = None) -> HandAsset:
+              spec: str | Path | None = None,
+              point_tolerance: float | None = None) -> HandAsset:
     """Load and cross-check a hand. Either ``hand`` (see :func:`resolve_hand`) or ``spec``
-    (+ optional ``mjcf`` overriding the spec's own ``mjcf`` entry)."""
+    (+ optional ``mjcf`` overriding the spec's own ``mjcf`` entry; ``point_tolerance``
+    overriding the spec's)."""
     if hand is not None:
         mjcf, spec = resolve_hand(hand)
     if spec is None:
@@ -293,7 +296,8 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
     hand_bodies = _hand_bodies(model, body_ids, root, where)
     joints, ranges = _joints(model, [str(j) for j in _need(raw, "joints", spec_path)], where)
     groups = _groups(_need(raw, "groups", spec_path), body_ids, where)
-    tol = float(raw.get("point_tolerance", DEFAULT_POINT_TOLERANCE))
+    tol = float(raw.get("point_tolerance", DEFAULT_POINT_TOLERANCE)
+                if point_tolerance is None else point_tolerance)
     names, bodies, points, normals = _candidates(
         model, body_ids, _need(raw, "contact_candidates", spec_path), tol, where)
     return HandAsset(
@@ -303,6 +307,29 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
         candidate_bodies=tuple(bodies), candidate_points=np.array(points),
         candidate_normals=np.array(normals),
         actuation=_actuation(raw.get("actuation"), joints, where))
+
+
+@functools.lru_cache(maxsize=8)
+def _hand_on(spec_path: Path, mjcf_path: Path) -> HandAsset:
+    return load_hand(spec=spec_path, mjcf=mjcf_path, point_tolerance=float("inf"))
+
+
+def validation_hand(hand: HandAsset, mjcf: str | Path = "") -> HandAsset:
+    """The hand whose collision geometry validation judges on (``validate.hand_mjcf``):
+    ``hand`` itself for "", else its spec on ``mjcf``, which must have the same joints (order
+    included) and the spec's bodies. Its contact candidates are not checked against that model
+    (validation does not use them)."""
+    if not str(mjcf):
+        return hand
+    try:
+        other = _hand_on(Path(hand.spec_path).resolve(), Path(mjcf).resolve())
+    except HandError as exc:
+        raise HandError(f"validate.hand_mjcf {mjcf}: not a model of the hand {hand.name} "
+                        f"({exc})") from exc
+    if other.joint_names != hand.joint_names or set(other.body_names) != set(hand.body_names):
+        raise HandError(f"validate.hand_mjcf {mjcf}: its joints or bodies differ from the hand "
+                        f"{hand.name}'s ({hand.mjcf_path})")
+    return other
 
 
 def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
