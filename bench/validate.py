@@ -1,6 +1,7 @@
 """Validation throughput and the BODex Shadow reference GSR.
 
     python bench/validate.py [--data ../shared/data] [--workers 0] [--limit 400]
+                             [--sweep 1 2 4 8 16]
 
 Judges the 400 BODex Shadow grasps (Menagerie Shadow hand without wrist joints, DexGraspNet
 objects) with the six-disturbance test and writes ``bench/results/validate.json`` (merged with an
@@ -10,6 +11,12 @@ own verdicts on the same 400 grasps (``reference_grasps/bodex_shadow_dexgraspben
 ``reference.agreement`` (%), ``reference.ours_only`` (pass ours, fail theirs),
 ``reference.peer_only`` and ``reference.peer_gsr``. ``--disagreements CSV`` lists the grasps that
 differ with both sides' object motion.
+
+Where the time goes (``<tag>.profile.*``, tag ``cpu<N>``): ``steps_per_validation`` (mj_step
+calls per grasp), ``mean_step_us`` (simulation seconds / steps), and ``share.<stage>`` the
+fraction of the grasps' wall time in filters, qp, squeeze, pregrasp and disturbance.
+``--sweep`` times the set again at each worker count (after one warm-up batch):
+``<tag>.sweep.<n>.validations_per_s`` and ``.parallel_efficiency`` (rate / (n x rate at 1)).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -42,23 +50,23 @@ def main(argv=None) -> dict:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"))
     ap.add_argument("--workers", type=int, default=0, help="0 = all cores")
     ap.add_argument("--limit", type=int, default=0, help="judge only the first N grasps")
+    ap.add_argument("--sweep", type=int, nargs="*", default=[], metavar="N",
+                    help="also time the set at these worker counts")
     ap.add_argument("--disagreements", default="", metavar="CSV",
                     help="write the grasps whose verdict differs from DexGraspBench's")
     args = ap.parse_args(argv)
     data = Path(args.data)
     workers = default_workers(args.workers)
-    with tempfile.TemporaryDirectory() as tmp:
-        xml = grasp_io.menagerie_shadow_mjcf(data / "hands/shadow_hand/right_hand.xml", tmp)
-        hand = load_hand(spec=REPO / "tests/data/shadow_menagerie.yaml", mjcf=xml)
-        files = grasp_io.find_grasp_files(data / "reference_grasps/bodex_shadow")
-        records = grasp_io.load_grasps(files)
-        if args.limit:
-            records = records[:args.limit]
-        t0 = time.perf_counter()
-        judged = grasp_io.judge_external(hand, records, data / "objects/dexgraspnet", Config(),
-                                         workers=workers,
-                                         hand_root_offset=grasp_io.BODEX_SHADOW_ROOT_OFFSET)
-        elapsed = time.perf_counter() - t0
+    tmp = tempfile.mkdtemp(prefix="bodex_shadow_")   # the rerooted hand MJCF lives here
+    xml = grasp_io.menagerie_shadow_mjcf(data / "hands/shadow_hand/right_hand.xml", tmp)
+    hand = load_hand(spec=REPO / "tests/data/shadow_menagerie.yaml", mjcf=xml)
+    files = grasp_io.find_grasp_files(data / "reference_grasps/bodex_shadow")
+    records = grasp_io.load_grasps(files)
+    if args.limit:
+        records = records[:args.limit]
+    t0 = time.perf_counter()
+    judged = judge(hand, records, data, workers)
+    elapsed = time.perf_counter() - t0
     passed = np.array([j.verdict.passed for j in judged])
     by_obj = {}
     for j in judged:
@@ -76,6 +84,10 @@ def main(argv=None) -> dict:
         f"{tag}.validations_per_s": round(len(judged) / elapsed, 3),
         f"{tag}.workers": workers,
     }
+    figures.update({f"{tag}.profile.{k}": v for k, v in profile(judged).items()})
+    figures.update({f"{tag}.sweep.{k}": v for k, v in sweep(hand, records, data,
+                                                              args.sweep).items()})
+    shutil.rmtree(tmp, ignore_errors=True)
     verdicts_csv = data / "reference_grasps/bodex_shadow_dexgraspbench_verdicts.csv"
     if verdicts_csv.is_file():
         root = data / "reference_grasps/bodex_shadow"
@@ -83,6 +95,41 @@ def main(argv=None) -> dict:
     print(json.dumps(figures, indent=2))
     print("wrote", write_results("validate", tag, figures, "cpu"))
     return figures
+
+
+def judge(hand, records, data: Path, workers: int):
+    return grasp_io.judge_external(hand, records, data / "objects/dexgraspnet", Config(),
+                                   workers=workers,
+                                   hand_root_offset=grasp_io.BODEX_SHADOW_ROOT_OFFSET)
+
+
+def sweep(hand, records, data: Path, counts) -> dict:
+    """Validations/s at each worker count (after a warm-up batch) and the parallel
+    efficiency against one worker."""
+    out = {}
+    for n in counts:
+        judge(hand, records[:max(8, n)], data, n)   # warm-up: scenes, pools, caches
+        t0 = time.perf_counter()
+        judge(hand, records, data, n)
+        out[f"{n}.validations_per_s"] = round(len(records) / (time.perf_counter() - t0), 3)
+    base = out.get("1.validations_per_s")
+    for n in counts:
+        if base:
+            out[f"{n}.parallel_efficiency"] = round(out[f"{n}.validations_per_s"] / (n * base), 3)
+    return out
+
+
+def profile(judged) -> dict:
+    """Steps per validation, mean mj_step time and the stages' shares of the wall time."""
+    seconds = Counter()
+    for j in judged:
+        seconds.update(j.verdict.seconds)
+    steps = sum(j.verdict.sim_steps for j in judged)
+    total = sum(seconds.values()) or 1.0
+    sim = seconds["pregrasp"] + seconds["disturbance"] + seconds["squeeze"]
+    return {"steps_per_validation": round(steps / max(len(judged), 1), 1),
+            "mean_step_us": round(1e6 * sim / max(steps, 1), 2),
+            **{f"share.{k}": round(v / total, 4) for k, v in sorted(seconds.items())}}
 
 
 def compare_with_peer(judged, root: Path, verdicts_csv: Path, out_csv: str = "") -> dict:

@@ -80,6 +80,7 @@ def pregrasp_waypoints(val: Validator, root_pos, root_quat, joints,
         for _ in range(vc.pregrasp_substeps):
             d.ctrl[:] = sc.ctrl_for(d.qpos[sc.joint_qpos_adr])
             mujoco.mj_step(m, d)
+            tls.steps += 1
             d.qpos[ra:ra + 7] = q0[ra:ra + 7]  # hold the root still
             d.qvel[rv:rv + 6] = 0.0
         poses.append(d.qpos[sc.joint_qpos_adr].copy())
@@ -93,8 +94,9 @@ def pregrasp_waypoints(val: Validator, root_pos, root_quat, joints,
 
 
 def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray,
-                     squeeze: np.ndarray) -> None:
-    """Drive the reset evaluation scene in ``d`` along waypoints -> grasp -> squeeze."""
+                     squeeze: np.ndarray) -> int:
+    """Drive the reset evaluation scene in ``d`` along waypoints -> grasp -> squeeze; returns
+    the mj_step calls taken."""
     sc, m, vc = val.eval, val.eval.model, val.vcfg
     # A single pregrasp pose (peer files): pregrasp -> grasp interpolated in
     # ``approach_waypoints`` steps, as the peers. Computed waypoints (far -> near) are
@@ -106,6 +108,7 @@ def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray
         path = list(waypoints) + [grasp]
         segments = [(a, b, 1) for a, b in zip(path[:-1], path[1:])]
     segments.append((grasp, squeeze, n_int))
+    steps = 0
     for a, b, n_seg in segments:
         for j in range(1, n_seg + 1):
             t = j / n_seg
@@ -113,6 +116,8 @@ def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray
             d.mocap_quat[sc.mocap_id] = slerp_np(a[3:7], b[3:7], t)
             d.ctrl[:] = sc.ctrl_for((1 - t) * a[7:] + t * b[7:])
             mujoco.mj_step(m, d, vc.approach_steps)
+            steps += vc.approach_steps
+    return steps
 
 
 def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarray,
@@ -133,7 +138,7 @@ def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarr
     p0 = d.qpos[oa:oa + 3].copy()
     grasp = np.concatenate([grasp_root, grasp_joints])
     squeeze = np.concatenate([squeeze_root, squeeze_joints])
-    drive_to_squeeze(val, d, waypoints, grasp, squeeze)
+    tls.steps += drive_to_squeeze(val, d, waypoints, grasp, squeeze)
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
     state = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, d, state, spec)
@@ -148,6 +153,7 @@ def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarr
         while done < steps:
             n = min(vc.check_every, steps - done)
             mujoco.mj_step(m, d, n)
+            tls.steps += n
             done += n
             disp = float(np.linalg.norm(d.qpos[oa:oa + 3] - p0))
             rot = quat_angle_deg_np(d.qpos[oa + 3:oa + 7])

@@ -43,6 +43,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Optional, Sequence
 
@@ -114,6 +115,8 @@ class Verdict:
     num_contacts: hand-object contacts within contact_tolerance.
     squeeze_joints (nj,), pregrasp (k, 7 + nj) far -> near: the poses used (None if not reached).
     detail: free-text reason.
+    seconds: wall time of this grasp's stages ("filters", "qp" (its share of the batch),
+      "squeeze", "pregrasp", "disturbance"); sim_steps: the mj_step calls it took.
     """
 
     passed: bool
@@ -131,6 +134,8 @@ class Verdict:
     squeeze_joints: Optional[np.ndarray] = None
     pregrasp: Optional[np.ndarray] = None
     detail: str = ""
+    seconds: dict = dataclasses.field(default_factory=dict)
+    sim_steps: int = 0
 
 
 @dataclasses.dataclass
@@ -187,6 +192,7 @@ class Validator:
             t.probe_data = mujoco.MjData(t.probe_model)
             t.opt_model = copy.deepcopy(self.opt.model)
             t.opt_data = mujoco.MjData(t.opt_model)
+        t.steps = getattr(t, "steps", 0)   # mj_step calls, counted by the disturbance module
         return t
 
     # ------------------------------------------------------------------ probing
@@ -236,6 +242,12 @@ class Validator:
 
     # ------------------------------------------------------------------ stage 1: filters
     def _filter_one(self, grasps: Grasps, i: int, required: Sequence[str], filters: bool):
+        t0 = time.perf_counter()
+        v, pr = self._filters(grasps, i, required, filters)
+        v.seconds["filters"] = time.perf_counter() - t0
+        return v, pr
+
+    def _filters(self, grasps: Grasps, i: int, required: Sequence[str], filters: bool):
         v = Verdict(passed=False, stage="")
         pr = self.probe(grasps.root_pos[i], grasps.root_quat[i], grasps.joints[i])
         v.ho_penetration_m = max(0.0, -pr.ho_min) if np.isfinite(pr.ho_min) else 0.0
@@ -316,8 +328,10 @@ class Validator:
         """Squeeze, pregrasp and disturbance test of grasp ``i`` (``v``, ``pr``, ``qp``: its
         filter verdict, probe and QP result or None); returns ``v``, completed."""
         tls = self.thread_state()
+        steps0 = tls.steps
         rp, rq, q = grasps.root_pos[i], grasps.root_quat[i], grasps.joints[i]
         rq = rq / np.linalg.norm(rq)
+        t0 = time.perf_counter()
         if grasps.squeeze_joints is not None:
             sq = grasps.squeeze_joints[i]
         elif qp is not None:
@@ -326,20 +340,24 @@ class Validator:
         else:
             sq = q.copy()
         v.squeeze_joints = sq
+        v.seconds["squeeze"] = (t1 := time.perf_counter()) - t0
         if grasps.pregrasp is not None:
-            way = grasps.pregrasp[i]
+            way = v.pregrasp = grasps.pregrasp[i]
         else:
             way, touching = disturbance.pregrasp_waypoints(self, rp, rq, q, tls)
             v.pregrasp = way
+            v.seconds["pregrasp"] = time.perf_counter() - t1
             if touching:
-                v.stage = "pregrasp"
-                v.detail = "pregrasp still touches the object"
+                v.stage, v.detail = "pregrasp", "pregrasp still touches the object"
+                v.sim_steps = tls.steps - steps0
                 return v
-        v.pregrasp = way
         groot = np.concatenate([rp, rq])
         sroot = groot if grasps.squeeze_root is None else grasps.squeeze_root[i]
+        t2 = time.perf_counter()
         ok, direction, disp, rot = disturbance.disturbance_test(self, way, groot, q, sroot,
                                                                 sq, tls)
+        v.seconds["disturbance"] = time.perf_counter() - t2
+        v.sim_steps = tls.steps - steps0
         v.displacement_m, v.rotation_deg = disp, rot
         if ok:
             v.passed, v.stage = True, "ok"
@@ -376,10 +394,13 @@ class Validator:
             todo = [i for i, (v, _) in enumerate(stage1) if not v.stage]
             qps = {}
             if filters and todo:
+                t_qp = time.perf_counter()
                 res = self._qp([stage1[i][1] for i in todo])
+                t_qp = (time.perf_counter() - t_qp) / len(todo)
                 thr = self.cfg.quality.filter_threshold
                 for i, r in zip(todo, res):
                     v = stage1[i][0]
+                    v.seconds["qp"] = t_qp
                     v.metric, v.metric_reference = r[0], r[2]
                     if not r[0] <= thr:
                         v.stage = "qp"
