@@ -104,13 +104,14 @@ def rejudge(files: list, run_dir: Path, peer: dict, out: Path, overrides=()) -> 
     from collections import defaultdict
 
     from mjx_graspadmm import grasp_io, peer_frames
-    from mjx_graspadmm.assets.hands import load_hand
+    from mjx_graspadmm.assets.hands import load_hand, validation_hand
     from mjx_graspadmm.config import load_config
 
     manifest = ds.read_manifest(run_dir) or {}
     h = manifest.get("hand", {})
     hand = load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec") else load_hand("allegro_right")
     cfg = load_config(run_dir / "config.yaml", overrides)
+    hand = validation_hand(hand, cfg.validate.hand_mjcf)   # the model the run validated on
     records = grasp_io.load_grasps(files)
     by_root = defaultdict(list)
     for r, f in zip(records, files):
