@@ -52,6 +52,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--limit", type=int, default=0, help="judge only the first N grasps")
     ap.add_argument("--sweep", type=int, nargs="*", default=[], metavar="N",
                     help="also time the set at these worker counts")
+    ap.add_argument("--sweep-limit", type=int, default=0,
+                    help="time the sweep on about N grasps spread over the set (0 = all)")
     ap.add_argument("--disagreements", default="", metavar="CSV",
                     help="write the grasps whose verdict differs from DexGraspBench's")
     args = ap.parse_args(argv)
@@ -85,8 +87,9 @@ def main(argv=None) -> dict:
         f"{tag}.workers": workers,
     }
     figures.update({f"{tag}.profile.{k}": v for k, v in profile(judged).items()})
-    figures.update({f"{tag}.sweep.{k}": v for k, v in sweep(hand, records, data,
-                                                              args.sweep).items()})
+    figures.update({f"{tag}.sweep.{k}": v for k, v in sweep(
+        hand, records[::max(1, len(records) // (args.sweep_limit or len(records)))], data,
+        args.sweep).items()})
     shutil.rmtree(tmp, ignore_errors=True)
     verdicts_csv = data / "reference_grasps/bodex_shadow_dexgraspbench_verdicts.csv"
     if verdicts_csv.is_file():
