@@ -109,7 +109,8 @@ def rejudge(files: list, run_dir: Path, peer: dict, out: Path, overrides=()) -> 
 
     manifest = ds.read_manifest(run_dir) or {}
     h = manifest.get("hand", {})
-    hand = load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec") else load_hand("allegro_right")
+    hand = (load_hand(spec=h["spec"], mjcf=h["mjcf"]) if h.get("spec")
+            else load_hand("allegro_right"))
     cfg = load_config(run_dir / "config.yaml", overrides)
     hand = validation_hand(hand, cfg.validate.hand_mjcf)   # the model the run validated on
     records = grasp_io.load_grasps(files)

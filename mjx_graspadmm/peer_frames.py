@@ -47,7 +47,8 @@ def root_offset(hand) -> np.ndarray:
     """(7,) pose (xyz, wxyz) of ``hand.root_body`` in its MJCF's world frame."""
     model = hand.model()
     b = model.body(hand.root_body).id
-    return np.concatenate([model.body_pos[b], model.body_quat[b] / np.linalg.norm(model.body_quat[b])])
+    quat = model.body_quat[b] / np.linalg.norm(model.body_quat[b])
+    return np.concatenate([model.body_pos[b], quat])
 
 
 def to_peer_root(qpos: np.ndarray, offset: np.ndarray, shift: np.ndarray) -> np.ndarray:
