@@ -54,6 +54,8 @@ scene.eval_kp                      0
 scene.eval_noslip_iterations       -2
 scene.eval_impratio                0
 scene.eval_weld_solimp             [0.9, 0.95, -1, 0.5, 2]
+scene.eval_hand_solref             [0, 1]
+scene.eval_hand_solimp             [0.5, 0.99, 0.0001, 0.5, 0.5]
 scene.object_mass                  0
 scene.friction                     -0.6
 scene.torsional_friction           -0.02
@@ -122,7 +124,9 @@ run.render_backend                 opengl
 run.num_processes                  1.5
 run.process_id                     one
 """.strip().splitlines())
-FREE_TEXT = {"objects.cache_dir", "run.templates", "run.coordinator"}
+# validate.hand_mjcf is a path: a missing or wrong model is refused when the run starts
+# (tests/test_hands.py), not by the config rules.
+FREE_TEXT = {"objects.cache_dir", "run.templates", "run.coordinator", "validate.hand_mjcf"}
 
 # Bad combinations of valid values (the issue's cases): (overrides, names in the message).
 RELATIONS = [
