@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 
 from bench.common import write_results  # noqa: E402
 from mjx_graspadmm import dataset as ds  # noqa: E402
-from mjx_graspadmm import export  # noqa: E402
+from mjx_graspadmm import export, grasp_io  # noqa: E402
 
 SIMULATED = ("ok", "disturbance")
 
@@ -89,9 +89,10 @@ def compare(ours: dict, peer: dict) -> dict:
     pene = np.array([float(peer[k].get("ho_pene", np.nan)) for k in keys])
     n = max(len(keys), 1)
     deep = o & (pene > 1e-3)
-    return {"grasps": len(keys), "agreement": round(100.0 * float(np.mean(o == p)), 2),
-            "ours_only": int(np.sum(o & ~p)), "peer_only": int(np.sum(~o & p)),
-            "ours_gsr": round(100.0 * o.sum() / n, 2), "peer_gsr": round(100.0 * p.sum() / n, 2),
+    c = grasp_io.confusion(o, p)
+    return {"grasps": len(keys), "agreement": round(100.0 * c["agreement"], 2),
+            "ours_only": c["ours_only"], "peer_only": c["peer_only"],
+            "ours_gsr": round(100.0 * o.sum() / n, 2), "peer_gsr": round(100.0 * c["peer_gsr"], 2),
             "peer_pene_over_1mm": int(deep.sum()),
             "peer_pene_over_1mm_pct": round(100.0 * deep.sum() / max(o.sum(), 1), 2),
             "peer_pene_max_mm": round(1e3 * float(np.nanmax(np.where(o, pene, 0.0))), 3)
@@ -103,7 +104,7 @@ def rejudge(files: list, run_dir: Path, peer: dict, out: Path, overrides=()) -> 
     """Our evaluator on the exported files against the peer's verdicts on the same files."""
     from collections import defaultdict
 
-    from mjx_graspadmm import grasp_io, peer_frames
+    from mjx_graspadmm import peer_frames
     from mjx_graspadmm.assets.hands import load_hand, validation_hand
     from mjx_graspadmm.config import load_config
 

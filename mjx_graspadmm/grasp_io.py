@@ -335,18 +335,15 @@ def compare_verdicts(judged: Sequence[JudgedGrasp], root: str | os.PathLike,
     with open(verdicts_csv, newline="") as f:
         peer = {row["grasp_relpath"]: row for row in csv.DictReader(f)}
     root = Path(root).resolve()
-    same = ours_only = peer_only = peer_pass = 0
-    rows = []
+    ours, theirs_ok, rows = [], [], []
     for j in judged:
         rel = Path(j.record.source).resolve().relative_to(root).as_posix()
         if rel not in peer:
             raise KeyError(f"{verdicts_csv}: no verdict for {rel}")
         theirs = peer[rel]
         p_ok, o_ok = theirs["success"].strip() == "1", bool(j.verdict.passed)
-        peer_pass += p_ok
-        same += p_ok == o_ok
-        ours_only += o_ok and not p_ok
-        peer_only += p_ok and not o_ok
+        ours.append(o_ok)
+        theirs_ok.append(p_ok)
         if p_ok != o_ok:
             rows.append({"grasp_relpath": rel, "ours": int(o_ok), "peer": int(p_ok),
                          "our_stage": j.verdict.stage, "our_direction": j.verdict.direction,
@@ -354,9 +351,16 @@ def compare_verdicts(judged: Sequence[JudgedGrasp], root: str | os.PathLike,
                          "our_delta_angle": round(j.verdict.rotation_deg, 3),
                          "peer_delta_pos": float(theirs["delta_pos"]),
                          "peer_delta_angle": float(theirs["delta_angle"])})
-    n = max(len(judged), 1)
-    return Agreement(agreement=same / n, ours_only=int(ours_only), peer_only=int(peer_only),
-                     peer_gsr=peer_pass / n, differing=rows)
+    return Agreement(**confusion(ours, theirs_ok), differing=rows)
+
+
+def confusion(ours: Sequence[bool], peer: Sequence[bool]) -> dict:
+    """``agreement`` and ``peer_gsr`` (fractions), ``ours_only`` and ``peer_only`` (counts) of
+    two evaluators' verdicts on the same grasps."""
+    o, p = np.asarray(ours, bool), np.asarray(peer, bool)
+    n = max(len(o), 1)
+    return {"agreement": float(np.sum(o == p)) / n, "ours_only": int(np.sum(o & ~p)),
+            "peer_only": int(np.sum(~o & p)), "peer_gsr": float(p.sum()) / n}
 
 
 def _shift(q, off):
