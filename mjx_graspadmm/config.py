@@ -168,6 +168,10 @@ class InitConfig:
     qp_threshold: float = 1.0
     # Projected-gradient iterations of the (loose) QP screen at initialisation.
     qp_iterations: int = 100
+    # How the attempts are shared among the templates: "per_template" (round-robin over the
+    # templates with valid hypotheses, as Dexonomy's per-template initialisation) or "pooled"
+    # (farthest-point selection over all valid hypotheses, whatever their template).
+    selection: str = "pooled"
 
 
 @dataclass(frozen=True)

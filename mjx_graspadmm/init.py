@@ -260,25 +260,40 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
             "loss": jnp.where(jnp.isfinite(loss), loss, jnp.inf)}
 
 
-def select(R, trans, valid, loss, size, count: int):
+def select(R, trans, valid, loss, size, count: int, template=None, num_templates: int = 1):
     """Step 4: ``count`` hypothesis indices, farthest-point selection over (root position /
     size, 0.1 * rotation) among the valid ones from the lowest-loss valid one, then the
-    lowest-loss rejected hypotheses for any remaining slots."""
+    lowest-loss rejected hypotheses for any remaining slots.
+
+    With ``template`` (H,) given, the valid picks go round-robin over the templates that still
+    have valid hypotheses (each pick from a template with the fewest picks so far, the farthest
+    among those), as Dexonomy, which initialises every template on its own, gives each template
+    its share of the attempts; pooled, the templates that align most easily take most of them
+    (2-finger pinches took 83 % of the attempts on the shared objects)."""
     H = R.shape[0]
     feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
     first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
+    tmpl = jnp.zeros(H, jnp.int32) if template is None else template.astype(jnp.int32)
+    T = 1 if template is None else num_templates
+    one_hot = jax.nn.one_hot(tmpl, T, dtype=jnp.int32)                      # (H, T)
 
     def fps(carry, _):
-        mind, chosen_mask, last = carry
+        mind, chosen_mask, last, picks = carry
         d = jnp.sum((feat - feat[last]) ** 2, axis=1)
         mind = jnp.minimum(mind, d)
-        score = jnp.where(valid & ~chosen_mask, mind, -jnp.inf)
+        open_ = valid & ~chosen_mask
+        has_open = jnp.any(one_hot * open_[:, None], axis=0)                 # (T,)
+        fewest = jnp.min(jnp.where(has_open, picks, jnp.iinfo(jnp.int32).max))
+        eligible = open_ & (picks[tmpl] == fewest)
+        score = jnp.where(eligible, mind, -jnp.inf)
         fallback = jnp.where(~chosen_mask, -loss, -jnp.inf) - 1e30
-        pick = jnp.argmax(jnp.where(jnp.any(valid & ~chosen_mask), score, fallback))
-        return (mind, chosen_mask.at[pick].set(True), pick), pick
+        pick = jnp.argmax(jnp.where(jnp.any(open_), score, fallback))
+        picks = picks + jnp.where(open_[pick], one_hot[pick], 0)
+        return (mind, chosen_mask.at[pick].set(True), pick, picks), pick
 
     init_mask = jnp.zeros(H, bool).at[first].set(True)
-    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first), None,
+    picks0 = jnp.where(valid[first], one_hot[first], 0)
+    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, picks0), None,
                             length=count - 1)
     return jnp.concatenate([first[None], picks])
 
@@ -295,7 +310,9 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     R0, t0, t_idx = place(frames, surface_points, surface_normals, key, cfg.rotations, H)
     R, trans = align(tensors, frames, t_idx, R0, t0, cfg)
     s = screen(tensors, frames, R, trans, t_idx, center, cfg, qcfg)
-    sel = select(R, trans, s["valid"], s["loss"], tensors.scale, N)
+    balanced = cfg.selection == "per_template"
+    sel = select(R, trans, s["valid"], s["loss"], tensors.scale, N,
+                 t_idx if balanced else None, frames.mask.shape[0])
     t_sel = t_idx[sel]
     return Candidates(
         root_pos=trans[sel], root_quat=rotations.mat_to_quat(R[sel]),
