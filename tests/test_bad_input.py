@@ -75,6 +75,7 @@ init.max_normal_misalignment       -1
 init.max_penetration               inf
 init.qp_threshold                  -1
 init.qp_iterations                 0
+init.selection                     balanced
 admm.mode                          magic
 admm.iterations                    0
 admm.rho                           -1

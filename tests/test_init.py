@@ -94,3 +94,24 @@ def test_random_hand_poses_keep_distance_and_lose_alignment(setup):
     angle = np.degrees(2 * np.arccos(np.clip(dots, 0, 1)))
     assert angle.mean() > 60, angle.mean()
     np.testing.assert_array_equal(np.asarray(r.joints), np.asarray(c.joints))
+
+
+def test_per_template_selection_shares_attempts_round_robin():
+    """200 hypotheses of 4 templates, valid ones 78 / 8 / 5 / 1: pooled farthest-point
+    selection of 16 takes what the geometry gives; per template, each template with valid
+    hypotheses gets its share (5 / 5 / 5 / 1: the last has one valid hypothesis) and every pick
+    stays valid and distinct."""
+    rng = np.random.default_rng(0)
+    H = 200
+    R = jnp.tile(jnp.eye(3), (H, 1, 1))
+    trans = jnp.asarray(rng.normal(size=(H, 3)), jnp.float32)
+    template = jnp.asarray(rng.choice(4, size=H, p=[0.85, 0.1, 0.04, 0.01]))
+    valid = jnp.asarray(rng.random(H) < 0.5)
+    loss = jnp.asarray(rng.random(H), jnp.float32)
+    per_valid = [int(np.sum((np.asarray(template) == k) & np.asarray(valid))) for k in range(4)]
+    assert per_valid == [78, 8, 5, 1]
+    sel = np.asarray(init.select(R, trans, valid, loss, 1.0, 16, template, 4))
+    assert len(set(sel.tolist())) == 16 and np.asarray(valid)[sel].all()
+    assert np.bincount(np.asarray(template)[sel], minlength=4).tolist() == [5, 5, 5, 1]
+    pooled = np.asarray(init.select(R, trans, valid, loss, 1.0, 16))
+    assert len(set(pooled.tolist())) == 16 and np.asarray(valid)[pooled].all()
