@@ -166,6 +166,10 @@ class InitConfig:
     max_normal_misalignment: float = 0.5
     max_penetration: float = 0.005
     qp_threshold: float = 1.0
+    # Friction of that QP screen, tangential and torsional (the evaluation filter's 0.6 / 0 by
+    # default; Dexonomy's initialisation screens at 0.2 / 0.001 against 0.01).
+    qp_mu: float = 0.6
+    qp_mu_t: float = 0.0
     # Projected-gradient iterations of the (loose) QP screen at initialisation.
     qp_iterations: int = 100
     # How the attempts are shared among the templates: "per_template" (round-robin over the

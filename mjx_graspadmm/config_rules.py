@@ -92,6 +92,7 @@ RULES: dict[str, Any] = {
     "init.align_steps": "int_nonneg", "init.align_lr": "pos", "init.attempts": "int_pos",
     "init.max_alignment_distance": "nonneg", "init.max_normal_misalignment": "nonneg",
     "init.max_penetration": "nonneg", "init.qp_threshold": "nonneg",
+    "init.qp_mu": "nonneg", "init.qp_mu_t": "nonneg",
     "init.qp_iterations": "int_pos", "init.selection": _choice("pooled", "per_template"),
     "admm.mode": _choice(*_ADMM_MODES), "admm.iterations": "int_pos", "admm.rho": "rho",
     "admm.step_size": "pos", "admm.substeps": "int_pos", "admm.spring_k": "pos",

@@ -225,9 +225,10 @@ def align(tensors, frames: TemplateFrames, t_idx, R0, t0, cfg: InitConfig):
 def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitConfig,
            qcfg: QualityConfig) -> dict:
     """Step 3: Dexonomy's filters per aligned hypothesis -- mean contact distance, normal
-    misalignment, covering-sphere penetration and the force-closure metric (filter friction,
-    a short cold-start QP budget against the loose ``cfg.qp_threshold``) -- with the closest
-    surface points and normals, ``valid`` and a ranking ``loss``. Arrays of leading axis H."""
+    misalignment, covering-sphere penetration and the force-closure metric (friction
+    ``cfg.qp_mu`` / ``cfg.qp_mu_t``, a short cold-start QP budget, against
+    ``cfg.qp_threshold``) -- with the closest surface points and normals, ``valid`` and a
+    ranking ``loss``. Arrays of leading axis H."""
     size = tensors.scale
 
     def evaluate(R, trans, t):
@@ -239,9 +240,8 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
         dist = jnp.sum(jnp.where(mask, hit.distance, 0.0)) / cnt
         misalign = jnp.sum(jnp.where(mask, 1.0 - jnp.sum(n * hit.normal, -1), 0.0)) / cnt
         depth = approximate_penetration(tensors, frames, t, R, trans)
-        e, _ = quality.metric(hit.point, hit.normal, mask, center, qcfg.filter_mu,
-                              qcfg.filter_mu_t, qcfg.filter_lb, cfg.qp_iterations,
-                              qcfg.num_edges)
+        e, _ = quality.metric(hit.point, hit.normal, mask, center, cfg.qp_mu, cfg.qp_mu_t,
+                              qcfg.filter_lb, cfg.qp_iterations, qcfg.num_edges)
         per_contact = jnp.where(mask, hit.distance, 0.0)
         return hit.point, hit.normal, per_contact, dist, misalign, depth, e
 
