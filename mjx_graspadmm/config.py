@@ -235,6 +235,11 @@ class ValidateConfig:
     # MuJoCo steps per waypoint while driving pregrasp -> grasp -> squeeze (peers: 10 x 10).
     approach_steps: int = 10
     approach_waypoints: int = 10
+    # The drive from the computed pregrasp: "path" (through its waypoints far -> near, one
+    # target each) or "straight" (from the farthest waypoint straight to the grasp in
+    # ``approach_waypoints`` steps: what DexGraspBench does with the one pregrasp pose its
+    # files hold, so a DexGraspBench export replays the path its verdict was judged on).
+    approach: str = "path"
     # Disturbance: steps between displacement checks (early exit), as the peers (50 x 0.004 s).
     check_every: int = 50
     # Clarabel re-checks JAX QP values within [threshold / band, threshold * band].

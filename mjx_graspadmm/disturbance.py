@@ -99,10 +99,11 @@ def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray
     the mj_step calls taken."""
     sc, m, vc = val.eval, val.eval.model, val.vcfg
     # A single pregrasp pose (peer files): pregrasp -> grasp interpolated in
-    # ``approach_waypoints`` steps, as the peers. Computed waypoints (far -> near) are
+    # ``approach_waypoints`` steps, as the peers; so are computed waypoints with
+    # ``approach="straight"`` (from the farthest). Otherwise the waypoints (far -> near) are
     # already a path: one target each, then the grasp. Then grasp -> squeeze interpolated.
     n_int = vc.approach_waypoints
-    if len(waypoints) == 1:
+    if len(waypoints) == 1 or vc.approach == "straight":
         segments = [(waypoints[0], grasp, n_int)]
     else:
         path = list(waypoints) + [grasp]

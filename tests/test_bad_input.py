@@ -109,6 +109,7 @@ validate.joint_limit_tolerance     inf
 validate.pregrasp_substeps         0
 validate.approach_steps            0
 validate.approach_waypoints        0
+validate.approach                  curved
 validate.check_every               0
 validate.borderline_band           0.5
 validate.max_qp_contacts           0

@@ -98,6 +98,25 @@ def test_box_pinch_passes_all_six_directions(box_case):
         v.pregrasp[0, 7:] - grasps.joints[0]).max()
 
 
+def test_straight_approach_is_the_peer_files_drive(box_case, hand):
+    """``validate.approach=straight`` drives from the farthest computed pregrasp straight to the
+    grasp: the same end state (displacement and rotation equal to 1e-12) as validating the grasp
+    with that one pregrasp pose given, as a DexGraspBench file holds it."""
+    val, grasps = box_case
+    cfg = Config()
+    cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate, approach="straight"))
+    pieces, _ = _box_grasp(hand)
+    straight = Validator(hand, pieces, np.zeros(3), cfg)
+    (v,) = straight.validate(grasps, required_groups=["ff", "th"], workers=1)
+    assert v.passed and v.pregrasp.shape == (10, 23)
+    given = dataclasses.replace(grasps, squeeze_joints=v.squeeze_joints[None],
+                                pregrasp=v.pregrasp[None, :1])
+    (w,) = straight.validate(given, required_groups=["ff", "th"], workers=1)
+    assert w.passed
+    assert abs(v.displacement_m - w.displacement_m) < 1e-12
+    assert abs(v.rotation_deg - w.rotation_deg) < 1e-12
+
+
 def test_box_pinch_moved_away_fails(box_case):
     val, grasps = box_case
     away = grasps.root_pos[0] / np.linalg.norm(grasps.root_pos[0])  # back from the box
