@@ -100,7 +100,7 @@ RULES: dict[str, Any] = {
     "admm.baseline_normal_k": "nonneg", "admm.baseline_tangential_k": "nonneg",
     "admm.baseline_iterations": "int_pos", "admm.baseline_tolerance": "nonneg",
     "admm.batch_size": "int_pos", "admm.gpu_max_penetration": "nonneg",
-    "admm.gpu_max_sphere_penetration": "nonneg",
+    "admm.gpu_max_sphere_penetration": "nonneg", "admm.gpu_max_metric": "rho",
     "validate.contact_tolerance": "nonneg", "validate.disturbance_force": "nonneg",
     "validate.disturbance_duration": "pos", "validate.max_translation": "pos",
     "validate.max_rotation_deg": "angle_deg", "validate.squeeze_gain": "nonneg",

@@ -9,8 +9,10 @@ candidates the validation would reject, up to its tolerances):
 - a required finger group with no link within ``validate.contact_tolerance`` of the object's
   convex pieces (MJX reports distances only for touching pairs and supports no mesh margins,
   so the pieces' face planes measure it, as a lower bound);
-- the force-closure metric ``e`` at the realised contacts above ``quality.filter_threshold``
-  (the filter's friction, Dexonomy's 0.1 by default);
+- the force-closure metric ``e`` at the hand points' surface projections above
+  ``admm.gpu_max_metric`` (the filter's friction, 0.6): not a superset of the validation's QP
+  check, which judges the contacts MuJoCo finds, so a bound at ``quality.filter_threshold``
+  also drops some grasps the validation keeps;
 - a non-finite pose or metric.
 
 The bits of ``GPU_CAUSES`` say which checks rejected a candidate (``RefineResult.gpu_cause``).
@@ -29,7 +31,7 @@ from mjx_graspadmm.hand_model import HandStatic, hand_world, mjx_penetration
 GPU_MJX_PENETRATION = 1     # MJX hand-object penetration > admm.gpu_max_penetration
 GPU_SPHERE_PENETRATION = 2  # covering-sphere penetration > admm.gpu_max_sphere_penetration
 GPU_GROUP_DISTANCE = 4      # a required group farther than validate.contact_tolerance
-GPU_METRIC = 8              # QP metric e > quality.filter_threshold
+GPU_METRIC = 8              # QP metric e > admm.gpu_max_metric
 GPU_NOT_FINITE = 16         # non-finite pose or metric
 GPU_CAUSES = {GPU_MJX_PENETRATION: "mjx_penetration", GPU_SPHERE_PENETRATION: "sphere_penetration",
               GPU_GROUP_DISTANCE: "group_distance", GPU_METRIC: "metric",
@@ -96,7 +98,8 @@ def gpu_filter(cfg: Config, st: HandStatic, mx, tensors, center, state, body_ind
         # the pieces, as in the CPU validation (a sliding hand point may end off the patch).
         touched, deep = _groups_touched(cfg, st, mx, tensors, d, b, m, hit)
         groups_ok = jnp.all(jnp.where(req, touched, True))
-        e, _, ok = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality, mu=mu)
+        e, _, _ = quality.filter_metric(hit.point, hit.normal, m, center, cfg.quality, mu=mu)
+        ok = e <= cfg.admm.gpu_max_metric
         finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(e)
         a = cfg.admm
         cause = (jnp.where(pen > a.gpu_max_penetration, GPU_MJX_PENETRATION, 0)

@@ -94,6 +94,7 @@ admm.baseline_tolerance            -1e-4
 admm.batch_size                    0
 admm.gpu_max_penetration           -1
 admm.gpu_max_sphere_penetration    nan
+admm.gpu_max_metric                -1e-3
 validate.contact_tolerance         -2e-3
 validate.disturbance_force         -1
 validate.disturbance_duration      0
