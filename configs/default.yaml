@@ -48,7 +48,7 @@ init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, a
 admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0, annealing: true,
   lambda_reset: 0.02, contact_distance: 0.001, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
   baseline_iterations: 20, baseline_tolerance: 0.0001, batch_size: 1024, gpu_max_penetration: 0.0003,
-  gpu_max_sphere_penetration: 0.003, gpu_max_metric: 0.001}
+  gpu_max_sphere_penetration: 0.003, gpu_max_metric: .inf}
 
 validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duration: 2.0, max_translation: 0.05,
   max_rotation_deg: 15.0, squeeze_gain: 10.0, pregrasp_margin: 0.045, pregrasp_steps: 20, pregrasp_waypoints: 10,

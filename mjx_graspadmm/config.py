@@ -206,11 +206,12 @@ class AdmmConfig:
     # GPU filter: deepest penetration of the hand's covering spheres into the object surface
     # (mesh tensors); catches deep penetrations MJX's narrow phase dropped or lost.
     gpu_max_sphere_penetration: float = 3e-3
-    # GPU filter: largest force-closure metric e at the hand points' surface projections (inf
-    # = no metric check on the GPU). The validation's own QP check, on the contacts MuJoCo
-    # finds, runs before any simulation and costs little, while the projections are not those
-    # contacts: a tight bound here rejects grasps the validation would keep.
-    gpu_max_metric: float = 1e-3
+    # GPU filter: largest force-closure metric e at the hand points' surface projections (inf,
+    # the default, = no metric check on the GPU). The validation's own QP check, on the
+    # contacts MuJoCo finds, runs before any simulation and costs little, while the projections
+    # are not those contacts: on 4 shared objects x 3 sizes x 16 attempts a bound of 1e-3 here
+    # rejected 6 of the 103 grasps the validation keeps, at GPU metrics of 0.01 to 0.34.
+    gpu_max_metric: float = float("inf")
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,9 @@ candidates the validation would reject, up to its tolerances):
   convex pieces (MJX reports distances only for touching pairs and supports no mesh margins,
   so the pieces' face planes measure it, as a lower bound);
 - the force-closure metric ``e`` at the hand points' surface projections above
-  ``admm.gpu_max_metric`` (the filter's friction, 0.6): not a superset of the validation's QP
-  check, which judges the contacts MuJoCo finds, so a bound at ``quality.filter_threshold``
-  also drops some grasps the validation keeps;
+  ``admm.gpu_max_metric`` (the filter's friction, 0.6; off by default): not a superset of the
+  validation's QP check, which judges the contacts MuJoCo finds, so a bound at
+  ``quality.filter_threshold`` also drops grasps the validation keeps (``e`` is still reported);
 - a non-finite pose or metric.
 
 The bits of ``GPU_CAUSES`` say which checks rejected a candidate (``RefineResult.gpu_cause``).
