@@ -103,6 +103,12 @@ def grasp_dicts(unit: dict, fmt: str, include_all: bool = False, fk: HandFK | No
     finite = np.isfinite(q).all(1)
     sel = finite & (np.ones(len(q), bool) if include_all else np.asarray(unit["passed"], bool))
     bodies = [str(b) for b in unit["body_names"]]
+    shift = np.zeros(3) if frame is None else frame.shift(size)
+    off = IDENTITY_POSE if root_offset is None else root_offset
+
+    def peer(qpos):
+        return peer_frames.to_peer_root(qpos, off, shift)
+
     for i in np.nonzero(sel)[0]:
         g = q[i]
         sq = unit["squeeze_qpos"][i]
@@ -110,10 +116,6 @@ def grasp_dicts(unit: dict, fmt: str, include_all: bool = False, fk: HandFK | No
         k = int(unit["pregrasp_count"][i])
         pre = unit["pregrasp_qpos"][i, :k] if k else g[None]
         if fmt == "dexgraspbench":
-            shift = np.zeros(3) if frame is None else frame.shift(size)
-            off = IDENTITY_POSE if root_offset is None else root_offset
-            def peer(q):
-                return peer_frames.to_peer_root(q, off, shift)
             yield int(i), {"obj_path": "" if frame is None else frame.obj_path,
                            "obj_scale": size if frame is None else frame.obj_scale(size),
                            "obj_pose": IDENTITY_POSE, "pregrasp_qpos": peer(pre[0]),
