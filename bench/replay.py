@@ -17,7 +17,9 @@ simulation have no squeeze pose to replay. Writes ``bench/results/replay.json`` 
 ``<hand>[.<label>].*``: ``agreement`` (%), ``ours_only`` (pass ours, fail theirs),
 ``peer_only``, ``ours_gsr`` and ``peer_gsr`` (% of the compared grasps), ``grasps``,
 ``peer_pene_over_1mm`` (our passing grasps that the peer measures penetrating the object by
-more than 1 mm) and ``peer_pene_over_1mm_pct`` (% of our passing grasps), ``peer_pene_max_mm``.
+more than 1 mm) and ``peer_pene_over_1mm_pct`` (% of our passing grasps), ``peer_pene_max_mm``;
+``<hand>[.<label>].all_attempts.*``, the same over every exported attempt (a post-filter
+rejection counts as our failure).
 
 ``--rejudge`` also runs our evaluator alone on the exported files (the six-disturbance test from
 the files' own pregrasp / grasp / squeeze, no post-filters, as for the BODex reference grasps)
@@ -81,9 +83,11 @@ def run_peer(dgb: Path, python: str, hand: str, grasp_dir: Path, workers: int) -
     return results
 
 
-def compare(ours: dict, peer: dict) -> dict:
-    """The figures over the attempts our validator simulated and the peer evaluated."""
-    keys = sorted(k for k, (_, stage) in ours.items() if stage in SIMULATED and k in peer)
+def compare(ours: dict, peer: dict, simulated_only: bool = True) -> dict:
+    """The figures over the attempts our validator simulated (or, ``simulated_only=False``,
+    every attempt: a post-filter rejection counts as our failure) that the peer evaluated."""
+    keys = sorted(k for k, (_, stage) in ours.items()
+                  if (stage in SIMULATED or not simulated_only) and k in peer)
     o = np.array([ours[k][0] for k in keys], bool)
     p = np.array([bool(peer[k]["succ_flag"]) for k in keys], bool)
     pene = np.array([float(peer[k].get("ho_pene", np.nan)) for k in keys])
@@ -151,10 +155,14 @@ def main(argv=None) -> dict:
     t0 = time.perf_counter()   # (the written object folders under out/objects hold no .npy)
     peer = run_peer(dgb, args.python, args.hand, out, args.workers)
     wall = time.perf_counter() - t0
-    figs = compare(our_verdicts(run_dir), peer)
+    verdicts = our_verdicts(run_dir)
+    figs = compare(verdicts, peer)
     differing = figs.pop("differing")
     prefix = args.hand + (f".{args.label}" if args.label else "")
     figures = {f"{prefix}.{k}": v for k, v in figs.items()}
+    every = compare(verdicts, peer, simulated_only=False)
+    every.pop("differing")
+    figures.update({f"{prefix}.all_attempts.{k}": v for k, v in every.items()})
     figures[f"{prefix}.peer_seconds_per_grasp"] = round(wall / max(len(peer), 1), 3)
     if args.rejudge:
         figures.update({f"{prefix}.evaluator.{k}": v for k, v in
