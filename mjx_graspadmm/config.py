@@ -174,7 +174,8 @@ class InitConfig:
     qp_iterations: int = 100
     # How the attempts are shared among the templates: "per_template" (round-robin over the
     # templates with valid hypotheses, as Dexonomy's per-template initialisation) or "pooled"
-    # (farthest-point selection over all valid hypotheses, whatever their template).
+    # (farthest-point selection over all valid hypotheses, whatever their template; 8.8 GSR
+    # points higher than per_template on 4 shared objects x 3 sizes x 16 attempts).
     selection: str = "pooled"
 
 

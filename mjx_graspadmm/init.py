@@ -268,8 +268,9 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     With ``template`` (H,) given, the valid picks go round-robin over the templates that still
     have valid hypotheses (each pick from a template with the fewest picks so far, the farthest
     among those), as Dexonomy, which initialises every template on its own, gives each template
-    its share of the attempts; pooled, the templates that align most easily take most of them
-    (2-finger pinches took 83 % of the attempts on the shared objects)."""
+    its share of the attempts. Pooled, the templates that align most easily take most of them
+    (2-finger pinches took 83 % of the attempts on the shared objects), yet sharing measured
+    8.8 GSR points lower on 4 shared objects (``bench/RESULTS.md``), so pooled is the default."""
     H = R.shape[0]
     feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
     first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
@@ -278,22 +279,22 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     one_hot = jax.nn.one_hot(tmpl, T, dtype=jnp.int32)                      # (H, T)
 
     def fps(carry, _):
-        mind, chosen_mask, last, picks = carry
+        mind, chosen_mask, last, taken = carry
         d = jnp.sum((feat - feat[last]) ** 2, axis=1)
         mind = jnp.minimum(mind, d)
         open_ = valid & ~chosen_mask
         has_open = jnp.any(one_hot * open_[:, None], axis=0)                 # (T,)
-        fewest = jnp.min(jnp.where(has_open, picks, jnp.iinfo(jnp.int32).max))
-        eligible = open_ & (picks[tmpl] == fewest)
+        fewest = jnp.min(jnp.where(has_open, taken, jnp.iinfo(jnp.int32).max))
+        eligible = open_ & (taken[tmpl] == fewest)
         score = jnp.where(eligible, mind, -jnp.inf)
         fallback = jnp.where(~chosen_mask, -loss, -jnp.inf) - 1e30
         pick = jnp.argmax(jnp.where(jnp.any(open_), score, fallback))
-        picks = picks + jnp.where(open_[pick], one_hot[pick], 0)
-        return (mind, chosen_mask.at[pick].set(True), pick, picks), pick
+        taken = taken + jnp.where(open_[pick], one_hot[pick], 0)   # (T,) valid picks so far
+        return (mind, chosen_mask.at[pick].set(True), pick, taken), pick
 
     init_mask = jnp.zeros(H, bool).at[first].set(True)
-    picks0 = jnp.where(valid[first], one_hot[first], 0)
-    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, picks0), None,
+    taken0 = jnp.where(valid[first], one_hot[first], 0)
+    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, taken0), None,
                             length=count - 1)
     return jnp.concatenate([first[None], picks])
 
