@@ -79,6 +79,18 @@ def test_admm_lowers_metric_and_residual(runs):
     assert r1 < 3e-3, r1
 
 
+def test_gpu_filter_leaves_the_metric_to_the_validation(runs):
+    """By default (``admm.gpu_max_metric`` = inf) no candidate is rejected for its metric at
+    the hand points' projections, which still comes back finite for every candidate; some of
+    these refined mug candidates lie above the validation's 1e-3, so the check would bite."""
+    _, _, res = runs
+    for mode in ("admm", "fixed_contact"):
+        r = res[mode]
+        assert not np.any(r.gpu_cause & gpu_filter.GPU_METRIC), mode
+        assert np.all(np.isfinite(r.metric)), mode
+    assert np.sum(res["admm"].metric > CFG.quality.filter_threshold) >= 1
+
+
 def test_mode_extremes(runs):
     _, c, res = runs
     inf, zero = res["rho_inf"], res["rho_0"]
