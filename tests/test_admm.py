@@ -19,6 +19,7 @@ from mjx_graspadmm.assets.procedural import builtin_objects
 from mjx_graspadmm.assets.templates import load_templates, stack_templates
 from mjx_graspadmm.config import load_config
 from mjx_graspadmm.scene import build_optimisation_scene
+from mjx_graspadmm.validate import Grasps, Validator
 
 # B = 64 hangs in XLA:CPU (jax 0.10.2: every thread blocked after compile); 32 runs.
 B = 32
@@ -143,7 +144,20 @@ def test_no_nan_with_bad_candidates(setup, runs):
     for f in ("root_pos", "root_quat", "joints", "object_points", "metric"):
         assert np.all(np.isfinite(getattr(out, f))), f
     assert np.all(np.isfinite(out.residual_trace)) and np.all(np.isfinite(out.metric_trace))
-    assert not out.gpu_pass[:4].any()  # deep penetration never passes the GPU filter
+    # The hand root at the mug's centre: measured, two of these hands end in its wall (23 and
+    # 28 mm deep) and the GPU filter rejects them for penetration; two end in the cavity
+    # touching nothing (no penetration), which the GPU filter passes (it checks no metric) and
+    # the CPU validation rejects (self-penetration, QP).
+    pen_bits = gpu_filter.GPU_MJX_PENETRATION | gpu_filter.GPU_SPHERE_PENETRATION
+    deep = out.penetration[:4] > 0.01
+    assert deep.sum() >= 1 and np.all(out.gpu_cause[:4][deep] & pen_bits)
+    kept = np.nonzero(out.gpu_pass[:4])[0]
+    if len(kept):
+        q = out.root_quat[kept] / np.linalg.norm(out.root_quat[kept], axis=1, keepdims=True)
+        val = Validator(setup[0], obj.pieces, obj.center_of_mass, CFG)
+        verdicts = val.validate(Grasps(out.root_pos[kept], q, out.joints[kept]),
+                                required_groups=[[]] * len(kept), workers=1)
+        assert not any(v.passed for v in verdicts), [v.stage for v in verdicts]
 
 
 def test_one_compile_serves_every_object(setup, runs):
