@@ -177,6 +177,10 @@ class InitConfig:
     # (farthest-point selection over all valid hypotheses, whatever their template; 8.8 GSR
     # points higher than per_template on 4 shared objects x 3 sizes x 16 attempts).
     selection: str = "pooled"
+    # The pool the attempts are drawn from: 0 = every valid hypothesis, N = the N valid ones of
+    # lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen, then
+    # draws its 10 final ones from them by farthest points).
+    selection_pool: int = 0
 
 
 @dataclass(frozen=True)

@@ -299,6 +299,16 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     return jnp.concatenate([first[None], picks])
 
 
+def selection_pool(valid, metric, loss, size: int):
+    """(H,) the hypotheses the attempts are drawn from: every valid one for ``size`` 0, else the
+    ``size`` valid ones of lowest screen QP residual (ties broken by the alignment loss)."""
+    if size <= 0 or size >= valid.shape[0]:
+        return valid
+    order = jnp.lexsort((loss, jnp.where(valid, metric, jnp.inf)))
+    best = jnp.zeros_like(valid).at[order[:size]].set(True)
+    return valid & best
+
+
 @partial(jax.jit, static_argnames=("cfg", "qcfg", "num_hypotheses"))
 def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals, center,
                key, cfg: InitConfig, qcfg: QualityConfig, num_hypotheses: int | None = None):
@@ -312,7 +322,8 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     R, trans = align(tensors, frames, t_idx, R0, t0, cfg)
     s = screen(tensors, frames, R, trans, t_idx, center, cfg, qcfg)
     balanced = cfg.selection == "per_template"
-    sel = select(R, trans, s["valid"], s["loss"], tensors.scale, N,
+    pool = selection_pool(s["valid"], s["metric"], s["loss"], cfg.selection_pool)
+    sel = select(R, trans, pool, s["loss"], tensors.scale, N,
                  t_idx if balanced else None, frames.mask.shape[0])
     t_sel = t_idx[sel]
     return Candidates(

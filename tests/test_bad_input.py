@@ -78,6 +78,7 @@ init.qp_mu                         -0.2
 init.qp_mu_t                       -0.001
 init.qp_iterations                 0
 init.selection                     balanced
+init.selection_pool                -1
 admm.mode                          magic
 admm.iterations                    0
 admm.rho                           -1

@@ -115,3 +115,25 @@ def test_per_template_selection_shares_attempts_round_robin():
     assert np.bincount(np.asarray(template)[sel], minlength=4).tolist() == [5, 5, 5, 1]
     pooled = np.asarray(init.select(R, trans, valid, loss, 1.0, 16))
     assert len(set(pooled.tolist())) == 16 and np.asarray(valid)[pooled].all()
+
+
+def test_selection_pool_keeps_the_lowest_residual_valid_hypotheses():
+    """200 hypotheses, 100 valid, residuals a permutation of 0..199: a pool of 20 is exactly the
+    20 valid ones of lowest residual, the selection of 16 draws only from them, and pool 0
+    keeps every valid hypothesis."""
+    rng = np.random.default_rng(1)
+    H = 200
+    valid = np.zeros(H, bool)
+    valid[rng.choice(H, 100, replace=False)] = True
+    metric = rng.permutation(H).astype(np.float32)
+    loss = jnp.asarray(rng.random(H), jnp.float32)
+    pool = np.asarray(init.selection_pool(jnp.asarray(valid), jnp.asarray(metric), loss, 20))
+    expected = np.zeros(H, bool)
+    expected[np.flatnonzero(valid)[np.argsort(metric[valid])[:20]]] = True
+    np.testing.assert_array_equal(pool, expected)
+    R = jnp.tile(jnp.eye(3), (H, 1, 1))
+    trans = jnp.asarray(rng.normal(size=(H, 3)), jnp.float32)
+    sel = np.asarray(init.select(R, trans, jnp.asarray(pool), loss, 1.0, 16))
+    assert len(set(sel.tolist())) == 16 and pool[sel].all()
+    everything = init.selection_pool(jnp.asarray(valid), jnp.asarray(metric), loss, 0)
+    np.testing.assert_array_equal(np.asarray(everything), valid)
