@@ -40,6 +40,7 @@ scene:
   mjx_impl: jax
   mjx_object_inflation: 0.001
   mjx_capsule_spheres: 0.005
+  mjx_self_collision_links: 0
 
 init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
   max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0, qp_mu: 0.6, qp_mu_t: 0.0,

@@ -75,10 +75,10 @@ class QualityConfig:
     loop_mu: float = 0.1
     loop_mu_t: float = 0.0
     loop_lb: float = 0.01
-    # Total FISTA iterations per in-loop call (warm-started from the previous ADMM iteration).
-    loop_iterations: int = 50
-    # Of which the first run on the torque-reweighted objective (a better-conditioned warm-up;
+    # FISTA iterations per in-loop call (warm-started from the previous ADMM iteration), of
+    # which the first run on the torque-reweighted objective (a better-conditioned warm-up;
     # same minimisers when e* = 0); 0 keeps a warm start on the exact objective throughout.
+    loop_iterations: int = 50
     loop_warmup_iterations: int = 0
     # In the post-filter.
     filter_mu: float = 0.6
@@ -100,8 +100,7 @@ class SceneConfig:
     opt_timestep: float = 0.002
     # Torque scale of the soft weld holding the hand root to its mocap body (Dexonomy).
     opt_weld_torquescale: float = 10.0
-    # Dexonomy's optimisation weld is deliberately loose (solimp d0 0.01 .. dmax 0.095 over a
-    # 1 m width), so the spring forces can move the wrist as well as the fingers.
+    # Dexonomy's loose optimisation weld (d0 0.01 .. dmax 0.095 over 1 m): springs move the wrist.
     opt_weld_solimp: tuple[float, float, float, float, float] = (0.01, 0.095, 1.0, 0.5, 2.0)
     # Position-actuator gain and joint-limit margin (rad) of the optimisation scene (Dexonomy).
     opt_kp: float = 5.0
@@ -141,15 +140,16 @@ class SceneConfig:
     # MJX has no mesh margins: the object's collision hulls are inflated by this much (m) so
     # the soft contacts settle just outside the real pieces (see assets.pieces.inflate_hull).
     mjx_object_inflation: float = 1e-3
-    # MJX's capsule-mesh collider tests only the face of best support and the edges in front
-    # of it, so a capsule over a vertex, or over a sliver face's neighbour, gets no contact:
-    # on real objects (YCB apple and cracker box at 0.08 m) refined fingertips sank 0.2-0.9 mm
-    # into the CPU pieces with no MJX contact, where its sphere-mesh collider found the exact
-    # depth. With a spacing > 0 (m), each hand capsule collides in the MJX scene as a chain of
-    # spheres of its radius this far apart at most (the capsule stands out of the chain by
-    # r - sqrt(r^2 - (spacing/2)^2): 0.26 mm for the Allegro's 12 mm links at 5 mm, inside
-    # mjx_object_inflation); 0 = collide with the capsules themselves.
+    # MJX's capsule-mesh collider misses a capsule over a vertex or a sliver face's neighbour
+    # (YCB apple, cracker box at 0.08 m: fingertips sank 0.2-0.9 mm with no MJX contact); its
+    # sphere-mesh one is exact. With a spacing > 0 (m), each hand capsule collides with the
+    # object as a chain of spheres of its radius this far apart at most (it stands out of the
+    # chain by r - sqrt(r^2 - (spacing/2)^2): 0.26 mm for 12 mm links at 5 mm); 0 = capsules.
     mjx_capsule_spheres: float = 0.005
+    # Finger self-collision in the MJX scene: the last N links of each finger collide with the
+    # last N links of every other finger (explicit pairs); 0 = no hand-hand pairs (checked
+    # on the CPU only, where 4-finger grasps then fail for self-penetration).
+    mjx_self_collision_links: int = 0
 
 
 @dataclass(frozen=True)

@@ -87,7 +87,7 @@ RULES: dict[str, Any] = {
     "scene.friction": "nonneg", "scene.torsional_friction": "nonneg",
     "scene.mjx_max_geom_pairs": "int_nonneg", "scene.mjx_max_contact_points": "int_pos",
     "scene.mjx_impl": _choice(*_MJX_IMPLS), "scene.mjx_object_inflation": "nonneg",
-    "scene.mjx_capsule_spheres": "nonneg",
+    "scene.mjx_capsule_spheres": "nonneg", "scene.mjx_self_collision_links": "int_nonneg",
     "init.surface_points": "int_pos", "init.rotations": "int_pos", "init.hypotheses": "int_pos",
     "init.align_steps": "int_nonneg", "init.align_lr": "pos", "init.attempts": "int_pos",
     "init.max_alignment_distance": "nonneg", "init.max_normal_misalignment": "nonneg",

@@ -184,14 +184,20 @@ SPHERE_SUFFIX = "__mjx_sphere"
 _NO_PAIR_CONTYPE = 2
 
 
+def _name_geoms(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Names the unnamed geoms (Menagerie hands have them), so a geom added later can refer to
+    its source by name; returns the compiled spec."""
+    for i, geom in enumerate(spec.geoms):
+        if not geom.name:
+            geom.name = f"hand_geom_{i}"
+    return spec.compile()
+
+
 def _capsules_as_spheres(spec: mujoco.MjSpec, spacing: float) -> None:
     """Each hand capsule collides as a chain of spheres of its radius, at most ``spacing``
     apart along its axis, in the same body; the capsule itself stops colliding (see
     ``SceneConfig.mjx_capsule_spheres`` for why)."""
-    for i, geom in enumerate(spec.geoms):   # unnamed geoms (Menagerie hands have them) get
-        if not geom.name:                    # a name, so each chain finds its capsule
-            geom.name = f"hand_geom_{i}"
-    compiled = spec.compile()
+    compiled = _name_geoms(spec)
     for g in range(compiled.ngeom):
         if compiled.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
             continue
@@ -211,6 +217,29 @@ def _capsules_as_spheres(spec: mujoco.MjSpec, spacing: float) -> None:
             sphere.group = geom.group
             sphere.mass = 0.0
         geom.contype = _NO_PAIR_CONTYPE
+
+
+def _finger_pairs(spec: mujoco.MjSpec, hand: HandAsset, links: int, cfg: SceneConfig) -> None:
+    """Explicit collision pairs between the collision geoms of the last ``links`` bodies of
+    each finger group and those of every other finger (not the root body's group), with the
+    optimisation scene's contact softness. The geoms' own contype/conaffinity (hand-object
+    only) stay as they are, so MJX checks just these hand-hand pairs."""
+    compiled = _name_geoms(spec)
+    fingers = [bodies[-links:] for g, bodies in hand.groups.items()
+               if hand.root_body not in bodies]
+    per_finger = []
+    for bodies in fingers:
+        ids = {compiled.body(b).id for b in bodies}
+        per_finger.append([compiled.geom(g).name for g in range(compiled.ngeom)
+                           if compiled.geom_bodyid[g] in ids
+                           and SPHERE_SUFFIX not in compiled.geom(g).name
+                           and (compiled.geom_contype[g] or compiled.geom_conaffinity[g])])
+    for a in range(len(per_finger)):
+        for b in range(a + 1, len(per_finger)):
+            for g1 in per_finger[a]:
+                for g2 in per_finger[b]:
+                    spec.add_pair(geomname1=g1, geomname2=g2, condim=1,
+                                  solref=list(cfg.hand_solref), solimp=list(cfg.hand_solimp))
 
 
 def _finish(spec: mujoco.MjSpec, hand: HandAsset, actuation: Actuation = PER_JOINT) -> Scene:
@@ -271,6 +300,8 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
             joint.solimp_limit = list(cfg.hand_solimp)
     if cfg.mjx_capsule_spheres > 0:
         _capsules_as_spheres(spec, cfg.mjx_capsule_spheres)
+    if cfg.mjx_self_collision_links > 0:
+        _finger_pairs(spec, hand, cfg.mjx_self_collision_links, cfg)
     _add_weld(spec, hand, cfg.opt_weld_torquescale, solimp=cfg.opt_weld_solimp)
     body = spec.worldbody.add_body(name=OBJECT_BODY)
     # The object pieces carry the hand's solref/solimp too: MuJoCo averages the two geoms'

@@ -64,6 +64,7 @@ scene.mjx_max_contact_points       0
 scene.mjx_impl                     cuda
 scene.mjx_object_inflation         -1e-3
 scene.mjx_capsule_spheres          -0.005
+scene.mjx_self_collision_links     -1
 init.surface_points                0
 init.rotations                     0
 init.hypotheses                    -8

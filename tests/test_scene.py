@@ -247,3 +247,36 @@ def test_coupled_actuation_drives_the_sum_with_a_force_limit(tmp_path, hand):
 def test_actuation_spec_errors_name_the_problem(tmp_path, actuation, message):
     with pytest.raises(HandError, match=message):
         _coupled_allegro(tmp_path, actuation)
+
+
+def test_finger_self_collision_pairs_match_cpu_mujoco(hand):
+    """``scene.mjx_self_collision_links`` = 3: 54 explicit pairs (the last 3 links of each of
+    the 4 fingers against each other finger's, 6 finger pairs x 3 x 3). Index and middle
+    finger abducted into each other (ffj0 -0.47, mfj0 +0.47): CPU MuJoCo reports one hand-hand
+    contact, ff_tip-mf_tip at -1.36 mm; MJX reports the same pair within 0.05 mm. By default
+    (0) the scene has no pairs and MJX no hand-hand contact."""
+    away = [CUBE + [0.3, 0, 0]]          # the object out of reach: only hand-hand contacts
+    joints = np.zeros(hand.num_joints)
+    joints[[0, 4]] = -0.47, 0.47
+    joints[[1, 5]] = 0.3
+    found = {}
+    for links in (0, 3):
+        sc = build_optimisation_scene(hand, away, SceneConfig(mjx_self_collision_links=links))
+        m = sc.model
+        q = sc.qpos_for(np.zeros(3), np.array([1.0, 0, 0, 0]), joints)
+        d = mujoco.MjData(m)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        cpu = {tuple(sorted(m.geom(g).name for g in c.geom)): c.dist
+               for c in d.contact[:d.ncon] if c.dist < 0}
+        mx = mjx.put_model(m)
+        dx = jax.jit(mjx.forward)(mx, mjx.make_data(mx).replace(qpos=jnp.asarray(q)))
+        c = dx._impl.contact
+        dist, geoms = np.asarray(c.dist), np.asarray(c.geom)
+        found[links] = (m.npair, cpu, {tuple(sorted(m.geom(g).name for g in gg)): dd
+                                       for dd, gg in zip(dist, geoms) if dd < 0})
+    assert found[0][0] == 0 and not found[0][2]
+    npair, cpu, gpu = found[3]
+    assert npair == 54 and list(cpu) == [("ff_tip", "mf_tip")], cpu
+    assert abs(cpu[("ff_tip", "mf_tip")] + 1.36e-3) < 0.01e-3
+    assert list(gpu) == list(cpu) and abs(gpu[("ff_tip", "mf_tip")] - cpu[("ff_tip", "mf_tip")]) < 5e-5
