@@ -19,6 +19,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_DIR = ROOT / "bench" / "results"
+# The paper's type-unaware Allegro setting uses Dexonomy's fingertip templates, which are all
+# 4-fingertip grasps (index, middle, ring, thumb), so the quality benches run our 4-finger
+# fingertip templates. With our 2- and 3-finger ones too ("fingertip"), the pinches took most
+# attempts, and the 4-object CPU subset measured GSR 53.6 % against 60.4 % with these.
+PAPER_TEMPLATES = "fingertip_4"
 
 
 def hardware(backend: str) -> str:

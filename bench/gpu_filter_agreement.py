@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from bench.common import write_results  # noqa: E402
+from bench.common import PAPER_TEMPLATES, write_results  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -47,7 +47,7 @@ def make_pipeline(args):
     listing = Path(tempfile.mkdtemp()) / "objects.txt"
     listing.write_text("\n".join(paths) + "\n")
     cfg = load_config(None, [
-        "run.templates=fingertip", "run.progress=false", "run.scale=full",
+        f"run.templates={PAPER_TEMPLATES}", "run.progress=false", "run.scale=full",
         f"run.objects={listing}", f"objects.sizes=[{args.sizes}]", "init.hypotheses=1024",
         "init.surface_points=256", f"init.attempts={args.attempts}",
         f"admm.batch_size={args.attempts}", *args.set])

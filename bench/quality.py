@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from bench.common import hardware, write_results  # noqa: E402
+from bench.common import PAPER_TEMPLATES, hardware, write_results  # noqa: E402
 
 # The paper's numbers (Allegro, fingertip templates, 5,697 DexGraspNet objects x 6 sizes;
 # Table I of the paper) -- a different object set, shown for orientation only.
@@ -280,7 +280,7 @@ def setup(args, methods: int, extra=()):
     from mjx_graspadmm.config import load_config
     from mjx_graspadmm.pipeline import Pipeline
 
-    over = ["run.templates=fingertip", "run.progress=false", "run.scale=full",
+    over = [f"run.templates={PAPER_TEMPLATES}", "run.progress=false", "run.scale=full",
             "run.output=/tmp/mjx_graspadmm_bench"]
     if args.quick:
         over += QUICK
