@@ -62,6 +62,21 @@ def test_builtin_allegro_templates(hand):
         assert gap[0] < gap[1] < gap[2], (k, gap)
 
 
+def test_paper_profile_is_the_4_fingertip_templates(hand):
+    """The quality benches' template profile (``bench.common.PAPER_TEMPLATES``) selects the 5
+    built-in 4-finger fingertip templates (small ... xxlarge) and nothing else; each needs the
+    index, middle, ring and thumb tips, like Dexonomy's Allegro fingertip templates (the paper's
+    setting; with the 2- and 3-finger ones too the CPU subset measured 53.6 % against 60.4 %)."""
+    from bench.common import PAPER_TEMPLATES
+
+    ts = load_templates(hand, names=PAPER_TEMPLATES.split(","))
+    assert sorted(t.name for t in ts) == sorted(
+        f"fingertip_4_{s}" for s in ("small", "mid", "large", "xlarge", "xxlarge"))
+    for t in ts:
+        assert sorted(t.required_groups) == ["ff", "mf", "rf", "th"], t.name
+        assert t.num_contacts == 4, t.name
+
+
 def test_stack_pads_and_masks(hand):
     ts = load_templates(hand)
     s = stack_templates(ts, hand)
