@@ -40,11 +40,11 @@ scene:
   mjx_impl: jax
   mjx_object_inflation: 0.001
   mjx_capsule_spheres: 0.005
-  mjx_self_collision_links: 0
+  mjx_self_collision_links: 3
 
 init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
   max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0, qp_mu: 0.6, qp_mu_t: 0.0,
-  qp_iterations: 100, selection: pooled, selection_pool: 0}
+  qp_iterations: 100, selection: pooled, selection_pool: 4.0}
 
 admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0, annealing: true,
   lambda_reset: 0.02, contact_distance: 0.001, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
@@ -56,4 +56,5 @@ validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duratio
   workers: 0, penetration_tolerance: 0.0001, joint_limit_tolerance: 0.001, pregrasp_substeps: 10, approach_steps: 10,
   approach_waypoints: 10, approach: path, check_every: 50, borderline_band: 3.0, max_qp_contacts: 24, external_max_penetration: 0.01}
 
-run: {objects: builtin, hand: allegro_right, output: outputs/default, seed: 0, devices: 0, log_level: INFO}
+run: {objects: builtin, hand: allegro_right, output: outputs/default, seed: 0, devices: 0, log_level: INFO,
+  templates: fingertip_4}

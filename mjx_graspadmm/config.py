@@ -149,7 +149,7 @@ class SceneConfig:
     # Finger self-collision in the MJX scene: the last N links of each finger collide with the
     # last N links of every other finger (explicit pairs); 0 = no hand-hand pairs (checked
     # on the CPU only, where 4-finger grasps then fail for self-penetration).
-    mjx_self_collision_links: int = 0
+    mjx_self_collision_links: int = 3
 
 
 @dataclass(frozen=True)
@@ -177,10 +177,10 @@ class InitConfig:
     # (farthest-point selection over all valid hypotheses, whatever their template; 8.8 GSR
     # points higher than per_template on 4 shared objects x 3 sizes x 16 attempts).
     selection: str = "pooled"
-    # The pool the attempts are drawn from: 0 = every valid hypothesis, N = the N valid ones of
-    # lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen, then
-    # draws its 10 final ones from them by farthest points).
-    selection_pool: int = 0
+    # The pool the attempts are drawn from, as a multiple of ``attempts``: the valid hypotheses
+    # of lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen and
+    # draws its 10 final ones from them by farthest points); 0 = every valid hypothesis.
+    selection_pool: float = 4.0
 
 
 @dataclass(frozen=True)
@@ -278,9 +278,9 @@ class RunConfig:
     seed: int = 0
     devices: int = 0  # 0 = all local accelerators
     log_level: str = "INFO"
-    # Templates: "" = every built-in template of the hand; else comma-separated name prefixes
-    # (e.g. "fingertip") or a folder of template YAMLs.
-    templates: str = ""
+    # Name prefixes of the hand's built-in templates ("" = all) or a folder of template YAMLs;
+    # default the paper's 4-fingertip grasps (GSR 66.5 % vs 40.3 % with all, bench/RESULTS.md).
+    templates: str = "fingertip_4"
     # "auto": the built-in objects on a CPU-only machine run the small demo profile
     # (pipeline.DEMO_PROFILE, recorded in the manifest); everything else runs the config as
     # given. "full": always the config as given (the paper's settings by default).

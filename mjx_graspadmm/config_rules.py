@@ -94,7 +94,7 @@ RULES: dict[str, Any] = {
     "init.max_penetration": "nonneg", "init.qp_threshold": "nonneg",
     "init.qp_mu": "nonneg", "init.qp_mu_t": "nonneg",
     "init.qp_iterations": "int_pos", "init.selection": _choice("pooled", "per_template"),
-    "init.selection_pool": "int_nonneg",
+    "init.selection_pool": "nonneg",
     "admm.mode": _choice(*_ADMM_MODES), "admm.iterations": "int_pos", "admm.rho": "rho",
     "admm.step_size": "pos", "admm.substeps": "int_pos", "admm.spring_k": "pos",
     "admm.annealing": "bool", "admm.lambda_reset": "pos", "admm.contact_distance": "nonneg",

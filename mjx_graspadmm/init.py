@@ -322,7 +322,7 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     R, trans = align(tensors, frames, t_idx, R0, t0, cfg)
     s = screen(tensors, frames, R, trans, t_idx, center, cfg, qcfg)
     balanced = cfg.selection == "per_template"
-    pool = selection_pool(s["valid"], s["metric"], s["loss"], cfg.selection_pool)
+    pool = selection_pool(s["valid"], s["metric"], s["loss"], round(cfg.selection_pool * N))
     sel = select(R, trans, pool, s["loss"], tensors.scale, N,
                  t_idx if balanced else None, frames.mask.shape[0])
     t_sel = t_idx[sel]

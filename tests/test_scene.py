@@ -253,8 +253,8 @@ def test_finger_self_collision_pairs_match_cpu_mujoco(hand):
     """``scene.mjx_self_collision_links`` = 3: 54 explicit pairs (the last 3 links of each of
     the 4 fingers against each other finger's, 6 finger pairs x 3 x 3). Index and middle
     finger abducted into each other (ffj0 -0.47, mfj0 +0.47): CPU MuJoCo reports one hand-hand
-    contact, ff_tip-mf_tip at -1.36 mm; MJX reports the same pair within 0.05 mm. By default
-    (0) the scene has no pairs and MJX no hand-hand contact."""
+    contact, ff_tip-mf_tip at -1.36 mm; MJX reports the same pair within 0.05 mm. With 0 the
+    scene has no pairs and MJX no hand-hand contact."""
     away = [CUBE + [0.3, 0, 0]]          # the object out of reach: only hand-hand contacts
     joints = np.zeros(hand.num_joints)
     joints[[0, 4]] = -0.47, 0.47
