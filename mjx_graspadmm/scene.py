@@ -223,9 +223,10 @@ def _finger_pairs(spec: mujoco.MjSpec, hand: HandAsset, links: int, cfg: SceneCo
     """Explicit collision pairs between the collision geoms of the last ``links`` bodies of
     each finger group and those of every other finger (not the root body's group), with the
     optimisation scene's contact softness. The geoms' own contype/conaffinity (hand-object
-    only) stay as they are, so MJX checks just these hand-hand pairs."""
+    only) stay as they are, so MJX checks just these hand-hand pairs. Capsule pairs are
+    cheap in MJX; a hand of meshes gets convex mesh-mesh pairs, which cost far more."""
     compiled = _name_geoms(spec)
-    fingers = [bodies[-links:] for g, bodies in hand.groups.items()
+    fingers = [bodies[-links:] for bodies in hand.groups.values()
                if hand.root_body not in bodies]
     per_finger = []
     for bodies in fingers:
