@@ -17,9 +17,12 @@ Writes bench/results/collision_budget.json: ``<backend>.refined_candidates_per_s
 ``<backend>.gpu_pass_fraction.<pairs>``, ``<backend>.median_penetration_mm.<pairs>`` and
 ``<backend>.cost_ratio`` (seconds per candidate of the last value over the first); the key is
 the pair budget, or ``<pairs>/spheres=<spacing>`` when several spacings are given; with
-``--spheres`` the figures go under ``<backend>.spheres.*``.
+``--spheres`` the figures go under ``<backend>.spheres.*``. ``--self-collision`` compares
+``scene.mjx_self_collision_links`` values (finger-finger pairs), keys ending
+``/self_collision_links=<n>``, under ``<backend>.self_collision.*``.
 
-    python bench/collision_budget.py [--pairs 8 0] [--spheres 0 0.005] [--batch 4096]
+    python bench/collision_budget.py [--pairs 8 0] [--spheres 0 0.005] [--self-collision 0 3]
+        [--batch 4096]
 """
 
 from __future__ import annotations
@@ -44,6 +47,8 @@ def main(argv=None):
     ap.add_argument("--pairs", type=int, nargs="+", default=[8, 0])
     ap.add_argument("--spheres", type=float, nargs="+", default=None,
                     help="scene.mjx_capsule_spheres values (default: the config's)")
+    ap.add_argument("--self-collision", type=int, nargs="+", default=None,
+                    help="scene.mjx_self_collision_links values (default: the config's)")
     ap.add_argument("--batch", type=int, default=None, help="candidates (GPU 4096, CPU 16)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
@@ -52,9 +57,11 @@ def main(argv=None):
     rate, passed, pen = {}, {}, {}
     base = None
     spheres = args.spheres or [None]
-    variants = [(p, sp) for p in args.pairs for sp in spheres]
-    for pairs, spacing in variants:
+    links_values = args.self_collision or [None]
+    variants = [(p, sp, n) for p in args.pairs for sp in spheres for n in links_values]
+    for pairs, spacing, links in variants:
         extra = [] if spacing is None else [f"scene.mjx_capsule_spheres={spacing}"]
+        extra += [] if links is None else [f"scene.mjx_self_collision_links={links}"]
         cfg = load_config(None, [f"scene.mjx_max_geom_pairs={pairs}", *extra, *args.set])
         case = mug_case(cfg)
         if base is None:  # the same candidates for every value
@@ -69,6 +76,7 @@ def main(argv=None):
         res = refiner.refine(case.obj, cands, req)
         dt = time.perf_counter() - t0
         key = str(pairs) if len(spheres) == 1 else f"{pairs}/spheres={spacing}"
+        key += "" if links is None else f"/self_collision_links={links}"
         rate[key], passed[key] = B / dt, float(np.mean(res.gpu_pass))
         pen[key] = float(np.median(res.penetration) * 1e3)
         print(f"{backend} {key} B={B}: {B / dt:.1f} candidates/s, compile {t_compile:.0f}"
@@ -76,7 +84,9 @@ def main(argv=None):
               flush=True)
     first, last = list(rate)[0], list(rate)[-1]
     # sphere-chain comparisons sit beside the pair-budget ones: <backend>.spheres.*
-    prefix = f"{backend}.spheres" if args.spheres else backend
+    # self-collision ones at <backend>.self_collision.*
+    prefix = (f"{backend}.self_collision" if args.self_collision else
+              f"{backend}.spheres" if args.spheres else backend)
     figures = {f"{prefix}.refined_candidates_per_s": rate,
                f"{prefix}.gpu_pass_fraction": passed,
                f"{prefix}.median_penetration_mm": pen,
