@@ -129,7 +129,7 @@ def validate_methods(pipe, u, seed, scaled, big, res, errors, t_shared, names, v
 
 
 def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=print,
-                on_unit=None):
+                on_unit=None, previous=None):
     """Refine and validate every method on every object-size of ``objects`` (ObjectEntry list).
 
     ``names`` label the methods; ``params`` (one AdmmParams per method); ``inits`` (per method
@@ -137,6 +137,8 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     (optional, per method):
     validation friction (tangential; torsional 0) and GPU/CPU filter friction of that method.
     ``on_unit(records, seconds, wall)`` is called after each object-size (e.g. to save progress).
+    ``previous``: (records, seconds) of a cut-off run of the same setting; its object-sizes are
+    kept and not run again.
     Returns ``(records per method, seconds per method, wall seconds)``.
     """
     from mjx_graspadmm import methods
@@ -151,9 +153,11 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
     def refine_methods(scaled, batch, required, sharding=None):  # the refiner protocol
         return refiner.refine(scaled, batch, required, stacked, sharding=sharding)
     val_cfgs = validation_configs(cfg, frictions, M)
-    records = {n: [] for n in names}
-    seconds = {n: 0.0 for n in names}
-    units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes]
+    records = {n: list((previous or ({}, {}))[0].get(n, [])) for n in names}
+    seconds = {n: float((previous or ({}, {}))[1].get(n, 0.0)) for n in names}
+    done_units = {(r["object"], float(r["size"])) for r in records[names[0]]}
+    units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes
+             if (o.name, float(s)) not in done_units]
     t_wall = time.time()
 
     def validate(u, *refined):
@@ -336,6 +340,9 @@ def parse_args(argv=None):
     ap.add_argument("--methods", nargs="+", default=list(REGISTRY), choices=list(REGISTRY))
     ap.add_argument("--save-records", default="", metavar="JSON",
                     help="also write every attempt's record (merge split runs with --merge)")
+    ap.add_argument("--resume", default="", metavar="JSON",
+                    help="records of a cut-off run (--save-records) of the same setting: keep "
+                         "its object-sizes and run only the rest")
     ap.add_argument("--merge", nargs="+", default=[], metavar="JSON",
                     help="no run: figures from the records of split runs (--save-records)")
     return ap.parse_args(argv)
@@ -381,11 +388,19 @@ def fresh_run(args) -> Run:
     save = records_saver(args.save_records, backend, setting, sets, args.methods[0])
     from mjx_graspadmm import methods
 
+    previous, wall0 = None, 0.0
+    if args.resume and Path(args.resume).exists():
+        old = json.loads(Path(args.resume).read_text())
+        previous, wall0 = (old["records"], old["seconds"]), float(old["wall_s"])
+        print(f"resuming: {len(old['records'][args.methods[0]]) // cfg.init.attempts} "
+              f"object-sizes from {args.resume}", flush=True)
     records, seconds, wall = run_methods(pipe, objs, args.methods,
                                          [methods.load(n, cfg) for n in args.methods],
                                          log=lambda s: print(s, flush=True),
-                                         on_unit=save if args.save_records else None)
-    return Run(backend, setting, records, seconds, wall, sets, None)
+                                         on_unit=(lambda r, s, w: save(r, s, w + wall0))
+                                         if args.save_records else None,
+                                         previous=previous)
+    return Run(backend, setting, records, seconds, wall + wall0, sets, None)
 
 
 def write_figures(args, run: Run, methods: dict):
