@@ -187,7 +187,7 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
     jq = jnp.asarray(st.joint_qpos_adr)
     moved = d.replace(qvel=jnp.zeros_like(d.qvel), ctrl=d.qpos[jq])
 
-    def substep(d, _):
+    def spring_torques(d):
         h = hand_world(st, d, body_index, p_h_local)
         delta = goal - h
         along = jnp.sum(delta * n_o, -1, keepdims=True) * n_o
@@ -195,10 +195,18 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
                           a.baseline_normal_k * along + a.baseline_tangential_k * (delta - along),
                           a.spring_k * delta) * maskf
         jacp = jax.vmap(lambda pt, b: mjx.jac(mx, d, pt, b)[0])(h, bid)   # (m, nv, 3)
-        qfrc = jnp.einsum("mvk,mk->v", jacp, force)
-        return mjx.step(mx, d.replace(qfrc_applied=qfrc)), None
+        return jnp.einsum("mvk,mk->v", jacp, force)
 
-    moved, _ = jax.lax.scan(substep, moved, None, length=a.substeps)
+    if a.spring_update == "step":
+        # Dexonomy: the torques are set once per hand step and held over its substeps, so a
+        # finger stopped by the object keeps pressing with its initial spring force.
+        held = moved.replace(qfrc_applied=spring_torques(moved))
+        moved, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), held, None,
+                                length=a.substeps)
+    else:
+        moved, _ = jax.lax.scan(
+            lambda d, _: (mjx.step(mx, d.replace(qfrc_applied=spring_torques(d))), None),
+            moved, None, length=a.substeps)
     moved = mjx.kinematics(mx, moved)
     hand_moves = baseline | (params.rho > 0)
     d = _select(hand_moves, moved, d)

@@ -196,6 +196,9 @@ class AdmmConfig:
     step_size: float = 2e-4
     substeps: int = 10
     spring_k: float = 500.0
+    # "substep": spring torques recomputed every substep; "step": set once per hand step and
+    # held over its substeps (Dexonomy's gen_grasp_admm).
+    spring_update: str = "substep"
     annealing: bool = True
     lambda_reset: float = 2e-2
     contact_distance: float = 1e-3
@@ -205,17 +208,14 @@ class AdmmConfig:
     baseline_iterations: int = 20
     baseline_tolerance: float = 1e-4
     batch_size: int = 1024
-    # GPU filter after refinement: deepest MJX hand-object penetration allowed (m); the exact
-    # CPU validation then requires none.
+    # GPU filter: deepest MJX hand-object penetration allowed (m); the CPU validation: none.
     gpu_max_penetration: float = 3e-4
     # GPU filter: deepest penetration of the hand's covering spheres into the object surface
     # (mesh tensors); catches deep penetrations MJX's narrow phase dropped or lost.
     gpu_max_sphere_penetration: float = 3e-3
-    # GPU filter: largest force-closure metric e at the hand points' surface projections (inf,
-    # the default, = no metric check on the GPU). The validation's own QP check, on the
-    # contacts MuJoCo finds, runs before any simulation and costs little, while the projections
-    # are not those contacts: on 4 shared objects x 3 sizes x 16 attempts a bound of 1e-3 here
-    # rejected 6 of the 103 grasps the validation keeps, at GPU metrics of 0.01 to 0.34.
+    # GPU filter: largest force-closure metric e at the hand points' surface projections (inf =
+    # none; the validation's QP on MuJoCo's contacts is cheap, the projections are not those
+    # contacts: a bound of 1e-3 rejected 6 of the 103 grasps the validation kept, 4 objects).
     gpu_max_metric: float = float("inf")
 
 

@@ -86,6 +86,7 @@ admm.rho                           -1
 admm.step_size                     inf
 admm.substeps                      0
 admm.spring_k                      0
+admm.spring_update                 sometimes
 admm.annealing                     3
 admm.lambda_reset                  0
 admm.contact_distance              -1e-3
