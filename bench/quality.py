@@ -147,7 +147,7 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
 
     cfg = pipe.cfg
     A, M = cfg.init.attempts, len(names)
-    inits = inits or [methods.REGISTRY[n].init for n in names]
+    inits = inits or [{**methods.REGISTRY, **methods.VARIANTS}[n].init for n in names]
     stacked = AdmmParams.stack(with_filter_friction(params, frictions), [A] * M)
     refiner = Refiner(pipe.hand, cfg)
     def refine_methods(scaled, batch, required, sharding=None):  # the refiner protocol
@@ -333,11 +333,12 @@ class Run:
 
 
 def parse_args(argv=None):
-    from mjx_graspadmm.methods import REGISTRY
+    from mjx_graspadmm.methods import REGISTRY, VARIANTS
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_common(ap)
-    ap.add_argument("--methods", nargs="+", default=list(REGISTRY), choices=list(REGISTRY))
+    ap.add_argument("--methods", nargs="+", default=list(REGISTRY),
+                    choices=[*REGISTRY, *VARIANTS])
     ap.add_argument("--save-records", default="", metavar="JSON",
                     help="also write every attempt's record (merge split runs with --merge)")
     ap.add_argument("--resume", default="", metavar="JSON",

@@ -95,7 +95,8 @@ class RefineResult:
 
 
 @partial(jax.tree_util.register_dataclass,
-         data_fields=["rho", "annealing", "baseline", "iterations", "filter_mu"], meta_fields=[])
+         data_fields=["rho", "annealing", "baseline", "iterations", "filter_mu",
+                      "contact_distance", "hold_springs"], meta_fields=[])
 @dataclasses.dataclass(frozen=True)
 class AdmmParams:
     """The refinement mode as traced values, so every mode shares one compiled program.
@@ -105,7 +106,9 @@ class AdmmParams:
     rho: penalty (``inf`` freezes the object targets, 0 leaves the hand in place);
     annealing: dual reset on/off; baseline: Dexonomy's fixed-contact refinement;
     iterations: iterations actually run (<= the compiled scan length);
-    filter_mu: tangential friction of the GPU filter's QP (the low-friction benchmark varies it).
+    filter_mu: tangential friction of the GPU filter's QP (the low-friction benchmark varies it);
+    contact_distance: hand target offset from the object surface (m); hold_springs: spring
+    torques held over a hand step's substeps (``admm.spring_update = "step"``).
     """
 
     rho: jax.Array
@@ -113,6 +116,8 @@ class AdmmParams:
     baseline: jax.Array
     iterations: jax.Array
     filter_mu: jax.Array
+    contact_distance: jax.Array
+    hold_springs: jax.Array
 
     @staticmethod
     def from_config(cfg: Config) -> "AdmmParams":
@@ -121,7 +126,9 @@ class AdmmParams:
         iters = a.baseline_iterations if baseline else a.iterations
         return AdmmParams(rho=jnp.float32(a.rho), annealing=jnp.bool_(a.annealing),
                           baseline=jnp.bool_(baseline), iterations=jnp.int32(iters),
-                          filter_mu=jnp.float32(cfg.quality.filter_mu))
+                          filter_mu=jnp.float32(cfg.quality.filter_mu),
+                          contact_distance=jnp.float32(a.contact_distance),
+                          hold_springs=jnp.bool_(a.spring_update == "step"))
 
     @staticmethod
     def stack(params: "list[AdmmParams]", counts) -> "AdmmParams":
@@ -154,7 +161,7 @@ def object_step(cfg: Config, tensors, center, params: AdmmParams, mask, p_h, p_o
         e2, x = quality.metric_squared(p, hit.normal, mask, center, q.loop_mu, q.loop_mu_t,
                                        q.loop_lb, q.loop_iterations, q.num_edges,
                                        x0=x_qp, warmup_iterations=q.loop_warmup_iterations)
-        target = p - a.contact_distance * jax.lax.stop_gradient(hit.normal)
+        target = p - params.contact_distance * jax.lax.stop_gradient(hit.normal)
         aug = 0.5 * rho * jnp.sum(maskf * (p_h - target + lam) ** 2)
         return e2 + aug, x
 
@@ -197,16 +204,15 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
         jacp = jax.vmap(lambda pt, b: mjx.jac(mx, d, pt, b)[0])(h, bid)   # (m, nv, 3)
         return jnp.einsum("mvk,mk->v", jacp, force)
 
-    if a.spring_update == "step":
-        # Dexonomy: the torques are set once per hand step and held over its substeps, so a
-        # finger stopped by the object keeps pressing with its initial spring force.
-        held = moved.replace(qfrc_applied=spring_torques(moved))
-        moved, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), held, None,
-                                length=a.substeps)
-    else:
-        moved, _ = jax.lax.scan(
-            lambda d, _: (mjx.step(mx, d.replace(qfrc_applied=spring_torques(d))), None),
-            moved, None, length=a.substeps)
+    # Held springs (Dexonomy): the torques of the hand step's start act over all its substeps,
+    # so a finger stopped by the object keeps pressing with its initial spring force.
+    held = spring_torques(moved)
+
+    def substep(d, _):
+        qfrc = jnp.where(params.hold_springs, held, spring_torques(d))
+        return mjx.step(mx, d.replace(qfrc_applied=qfrc)), None
+
+    moved, _ = jax.lax.scan(substep, moved, None, length=a.substeps)
     moved = mjx.kinematics(mx, moved)
     hand_moves = baseline | (params.rho > 0)
     d = _select(hand_moves, moved, d)
@@ -238,7 +244,7 @@ def admm_step(cfg: Config, st: HandStatic, mx, tensors, center, params: AdmmPara
     p_h = hand_world(st, state.data, body_index, state.p_h_local)
     p_o, n_o, x_qp = object_step(cfg, tensors, center, params, mask, p_h, state.p_o, state.n_o,
                                  state.lam, state.x_qp)
-    target = p_o - a.contact_distance * n_o
+    target = p_o - params.contact_distance * n_o
     d, p_h_local = hand_step(cfg, st, mx, params, body_index, mask, state, target, n_o)
     lam, dist, pen = dual_step(cfg, st, params, body_index, mask, state, d, p_h_local, target)
     new = AdmmState(data=d, p_o=p_o, n_o=n_o, p_h_local=p_h_local, lam=lam, x_qp=x_qp,

@@ -10,6 +10,12 @@ plus the initialisation it starts from, so every method refines in the same batc
 - ``no_annealing``: the dual never reset;
 - ``no_init``: ADMM from randomly turned hands instead of the sampled initialisation.
 
+:data:`VARIANTS` are further modes for A/B runs (``bench/quality.py --methods``), not in the
+paper's tables: ``admm_surface_target`` aims the hand points at the object surface itself, as
+Dexonomy's code does (the 1 mm inflation then stops them, so they press and the dual grows),
+instead of 1 mm outside it; ``admm_held_springs`` adds Dexonomy's spring torques held over each
+hand step.
+
 ``load(name, cfg)`` gives the method's parameters for a config.
 """
 
@@ -34,6 +40,8 @@ class Method:
     annealing: bool | None = None
     baseline: bool = False
     init: str = SAMPLED
+    contact_distance: float | None = None
+    hold_springs: bool | None = None
 
 
 # In the paper's Table I / IV order.
@@ -47,13 +55,18 @@ REGISTRY = {
     "no_annealing": Method(annealing=False),
     "no_init": Method(init=RANDOM),
 }
+VARIANTS = {
+    "admm_surface_target": Method(contact_distance=0.0),
+    "admm_held_springs": Method(contact_distance=0.0, hold_springs=True),
+}
 
 
 def load(name: str, cfg: Config) -> AdmmParams:
     """The ADMM parameters of method ``name`` under ``cfg`` (KeyError names the choices)."""
-    if name not in REGISTRY:
-        raise KeyError(f"unknown method {name!r}; one of {', '.join(REGISTRY)}")
-    m = REGISTRY[name]
+    every = {**REGISTRY, **VARIANTS}
+    if name not in every:
+        raise KeyError(f"unknown method {name!r}; one of {', '.join(every)}")
+    m = every[name]
     p = AdmmParams.from_config(dataclasses.replace(cfg, admm=dataclasses.replace(
         cfg.admm, mode="admm")))
     if m.baseline:
@@ -63,4 +76,8 @@ def load(name: str, cfg: Config) -> AdmmParams:
         p = dataclasses.replace(p, rho=jnp.float32(m.rho))
     if m.annealing is not None:
         p = dataclasses.replace(p, annealing=jnp.bool_(m.annealing))
+    if m.contact_distance is not None:
+        p = dataclasses.replace(p, contact_distance=jnp.float32(m.contact_distance))
+    if m.hold_springs is not None:
+        p = dataclasses.replace(p, hold_springs=jnp.bool_(m.hold_springs))
     return p
