@@ -302,6 +302,12 @@ def setup(args, methods: int, extra=()):
     objs = objs[args.offset::args.stride]
     if args.limit:
         objs = objs[:args.limit]
+    if args.objects:
+        wanted = args.objects.split(",")
+        missing = sorted(set(wanted) - {o.name for o in objs})
+        if missing:
+            raise SystemExit(f"--objects: not among the loaded objects: {', '.join(missing)}")
+        objs = [o for o in objs if o.name in wanted]
     return pipe, objs
 
 
@@ -313,6 +319,8 @@ def add_common(ap):
     ap.add_argument("--offset", type=int, default=0,
                     help="start the stride at this object (split a run: --stride 2 --offset 0/1)")
     ap.add_argument("--limit", type=int, default=0, help="first N objects only (0 = all)")
+    ap.add_argument("--objects", default="", help="comma-separated object names only (after "
+                    "--stride/--offset/--limit)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: built-in cylinder and mug, size 0.1, 4 attempts")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
