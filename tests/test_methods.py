@@ -31,3 +31,19 @@ def test_every_method_is_the_config_with_its_overrides():
 def test_unknown_method_names_the_choices():
     with pytest.raises(KeyError, match="rho_1e2"):
         methods.load("rho_1e3", load_config(None))
+
+
+def test_variants_change_only_the_target_offset_and_the_spring_holding():
+    cfg = load_config(None)
+    base = methods.load("admm", cfg)
+    assert np.isclose(float(base.contact_distance), cfg.admm.contact_distance)
+    assert not bool(base.hold_springs)
+    held = methods.load("admm", load_config(None, ["admm.spring_update=step"]))
+    assert bool(held.hold_springs)
+    got = {n: methods.load(n, cfg) for n in methods.VARIANTS}
+    assert {n: (float(p.contact_distance), bool(p.hold_springs)) for n, p in got.items()} == {
+        "admm_surface_target": (0.0, False), "admm_held_springs": (0.0, True)}
+    for p in got.values():  # everything else is the configured ADMM
+        assert (float(p.rho), bool(p.annealing), bool(p.baseline), int(p.iterations)) == (
+            float(base.rho), True, False, cfg.admm.iterations)
+    assert not set(methods.VARIANTS) & set(methods.REGISTRY)
