@@ -3,7 +3,8 @@
 Inputs are per-attempt records (plain dicts, e.g. from :func:`mjx_graspadmm.schema.unit_records`)
 with keys
 
-``object``, ``size`` (float, m), ``template`` (str), ``passed`` (bool), ``group_distances``
+``object``, ``size`` (float, m), ``template`` (str, the grasp type), ``category`` (str, its
+taxonomy category; optional), ``passed`` (bool), ``group_distances``
 (group -> smallest non-negative hand-object distance, m, for the groups in contact),
 ``contact_links`` (list of hand bodies within 2 mm), ``ho_penetration_m``, ``hh_penetration_m``,
 ``root_pos`` (3), ``root_quat`` (4, wxyz), ``joints`` (nj).
@@ -89,13 +90,17 @@ def summarize(records: Sequence[Mapping], elapsed_s: Optional[float] = None) -> 
     return out
 
 
+BREAKDOWNS = ("object", "size", "template", "category")
+
+
 def summarize_by(records: Sequence[Mapping], elapsed_s: Optional[float] = None) -> dict:
-    """Metrics in aggregate and per object, size and template (speed only in aggregate)."""
+    """Metrics in aggregate and per :data:`BREAKDOWNS` key: object, size, template (the grasp
+    type) and template category (speed only in aggregate)."""
     out = {"all": summarize(records, elapsed_s)}
-    for key in ("object", "size", "template"):
+    for key in BREAKDOWNS:
         groups = defaultdict(list)
         for r in records:
-            groups[str(r[key])].append(r)
+            groups[str(r.get(key, ""))].append(r)
         out[f"by_{key}"] = {k: summarize(v) for k, v in sorted(groups.items())}
     return out
 
@@ -120,13 +125,13 @@ def markdown_table(rows: Mapping[str, Mapping]) -> str:
 
 def write_report(records: Sequence[Mapping], out_dir: str | Path, name: str = "method",
                  elapsed_s: Optional[float] = None) -> dict:
-    """Write ``metrics.json`` and ``metrics.md`` (aggregate row + per object/size/template)."""
+    """Write ``metrics.json`` and ``metrics.md`` (aggregate row + per :data:`BREAKDOWNS` key)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarize_by(records, elapsed_s)
     (out_dir / "metrics.json").write_text(json.dumps(summary, indent=2, default=float))
     md = [f"## {name}\n", markdown_table({name: summary["all"]})]
-    for key in ("object", "size", "template"):
+    for key in BREAKDOWNS:
         md.append(f"\n### by {key}\n")
         md.append(markdown_table(summary[f"by_{key}"]))
     (out_dir / "metrics.md").write_text("".join(md))

@@ -1,6 +1,6 @@
 """What a run says about itself: ``manifest.json`` (versions, hand, seed, config, every object
 and object-size with its status) and ``stats.json`` / ``stats.md`` (the metrics, overall and by
-object, size and template, and the failures)."""
+object, size, template (grasp type) and template category, and the failures)."""
 
 from __future__ import annotations
 
@@ -53,6 +53,7 @@ def manifest(cfg: Config, hand, templates, profile: str, backend: str, devices: 
                  "body_names": list(hand.body_names),
                  "groups": {g: list(b) for g, b in hand.groups.items()}},
         "templates": list(templates.names),
+        "template_categories": dict(zip(templates.names, templates.categories)),
         "qpos_layout": "[x, y, z, qw, qx, qy, qz, joints in hand.joint_names order]; "
                        "object frame = world (object at the origin, identity pose)",
         "objects": [_object_entry(o, units, state) for o in objects],
@@ -75,7 +76,7 @@ def write_stats(out, title: str, profile: str, records, objects, failed_units: d
     table = metrics.markdown_table({title: stats["all"]})
     md = [f"## {title}\n\n", f"profile: {profile}\n\n", table]
     if records:
-        for key in ("object", "size", "template"):
+        for key in metrics.BREAKDOWNS:
             md.append(f"\n### by {key}\n\n")
             md.append(metrics.markdown_table(stats[f"by_{key}"]))
     if stats["failures"]["objects"] or stats["failures"]["object_sizes"]:

@@ -5,11 +5,11 @@ Every array has the attempt axis first (n = ``init.attempts``). Keys:
 
 - identity: ``format``, ``unit_key``, ``object``, ``object_hash``, ``size``, ``seed`` (the
   unit's), ``run_seed``, ``config_hash``, ``hand``, ``joint_names``, ``body_names``,
-  ``group_names``, ``template_names``;
+  ``group_names``, ``template_names``, ``template_categories`` (T,);
 - poses (qpos layout ``[x, y, z, qw, qx, qy, qz, joints]``, object frame): ``grasp_qpos``
   (n, 7+J), ``init_qpos`` (n, 7+J), ``squeeze_qpos`` (n, 7+J), ``pregrasp_qpos`` (n, W, 7+J)
   with ``pregrasp_count`` (n,) valid waypoints;
-- contacts: ``template``/``template_name`` (n,), ``contact_body``, ``contact_mask`` (n, m),
+- contacts: ``template``/``template_name``/``template_category`` (n,), ``contact_body``, ``contact_mask`` (n, m),
   ``contact_hand_points``, ``contact_hand_normals``, ``contact_object_points``,
   ``contact_object_normals`` (n, m, 3);
 - refinement: ``metric``, ``penetration``, ``gpu_pass``, ``refine_error``, ``gpu_cause``,
@@ -106,6 +106,8 @@ def unit_arrays(cfg, config_hash: str, hand, templates, unit, seed: int, scaled,
         "squeeze_qpos": v["squeeze_qpos"], "pregrasp_qpos": v["pregrasp_qpos"],
         "pregrasp_count": v["pregrasp_count"],
         "template": tmpl, "template_name": np.array(T.names)[tmpl],
+        "template_categories": np.array(T.categories),
+        "template_category": np.array(T.categories)[tmpl],
         "contact_body": res["body_index"].astype(np.int32),
         "contact_mask": res["mask"].astype(bool),
         "contact_hand_points": res["hand_points"].astype(np.float32),
@@ -148,6 +150,8 @@ def unit_records(d: Mapping) -> list[dict]:
         recs.append({
             "object": str(d["object"]), "size": float(d["size"]),
             "template": str(d["template_name"][i]), "passed": bool(d["passed"][i]),
+            "category": (str(d["template_category"][i]) if "template_category" in d
+                         else ""),
             "stage": str(d["stage"][i]), "group_distances": gd, "contact_links": links,
             "direction": str(d["direction"][i]) if "direction" in d else "",
             "gpu_cause": int(d["gpu_cause"][i]) if "gpu_cause" in d else 0,

@@ -59,3 +59,20 @@ def test_summary_and_report(tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["all"]["successes"] == 2
     md = (tmp_path / "metrics.md").read_text()
     assert "| test | 50.0 | 66.7 | 0.10 |" in md
+
+
+def test_type_aware_breakdown_by_template_and_category(tmp_path):
+    """Stats per grasp type (template) and per taxonomy category: 2 power types and 1
+    precision type, 5 attempts -> power GSR 2/3, precision 1/2, per-type GSR exact."""
+    recs = [_rec("a", 0.05, p, x=float(i)) for i, p in enumerate([True, True, False, True, False])]
+    kinds = [("1_Large_Diameter", "power"), ("2_Small_Diameter", "power"),
+             ("2_Small_Diameter", "power"), ("24_Tip_Pinch", "precision"),
+             ("24_Tip_Pinch", "precision")]
+    for r, (t, c) in zip(recs, kinds):
+        r.update(template=t, category=c)
+    out = metrics.write_report(recs, tmp_path, name="typed")
+    assert {k: v["GSR"] for k, v in out["by_category"].items()} == pytest.approx(
+        {"power": 200 / 3, "precision": 50.0})
+    assert {k: v["attempts"] for k, v in out["by_template"].items()} == {
+        "1_Large_Diameter": 1, "2_Small_Diameter": 2, "24_Tip_Pinch": 2}
+    assert "### by category" in (tmp_path / "metrics.md").read_text()

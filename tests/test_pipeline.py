@@ -110,7 +110,12 @@ def test_reference_run_writes_a_complete_dataset(ref):
     stats = json.loads((ref / "stats.json").read_text())
     assert stats["all"]["attempts"] == 32 and "GSR" in stats["all"]
     assert "| GSR (%) |" in (ref / "stats.md").read_text()
+    # Type-aware stats: the reference templates are all of one category, fingertip.
+    assert set(stats["by_category"]) == set(m["template_categories"].values()) == {"fingertip"}
+    assert stats["by_category"]["fingertip"]["attempts"] == 32
     u = ds.load_unit(next(iter(ds.find_units(ref))))
+    assert list(u["template_category"]) == [m["template_categories"][str(t)]
+                                            for t in u["template_name"]]
     nj = 16
     assert u["grasp_qpos"].shape == (8, 7 + nj) and u["squeeze_qpos"].shape == (8, 7 + nj)
     assert u["pregrasp_qpos"].shape == (8, 10, 7 + nj)

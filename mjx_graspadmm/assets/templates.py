@@ -80,7 +80,7 @@ class TemplateSet:
     """Templates stacked for batching, contacts padded to ``m`` with a mask.
 
     Attributes:
-      names: (T,) template names.
+      names: (T,) template names (the grasp type); categories: (T,) their categories.
       joints: (T, nj) joint poses.
       body_index: (T, m) index into ``hand.body_names`` of each contact's body (0 if padded).
       points, normals: (T, m, 3) body-frame contact points and outward normals (0 if padded).
@@ -99,6 +99,7 @@ class TemplateSet:
     required: np.ndarray
     group_names: tuple[str, ...]
     body_group: np.ndarray
+    categories: tuple[str, ...] = ()
 
 
 def _fail(source, field, msg):
@@ -252,7 +253,8 @@ def stack_templates(templates: Sequence[Template], hand: HandAsset,
     body_group = np.array(hand.body_groups(group_names), np.int32)
     return TemplateSet(names=tuple(t.name for t in templates), joints=joints,
                        body_index=body_index, points=points, normals=normals, mask=mask,
-                       required=required, group_names=group_names, body_group=body_group)
+                       required=required, group_names=group_names, body_group=body_group,
+                       categories=tuple(t.category for t in templates))
 
 
 # ---------------------------------------------------------------------------------------------
