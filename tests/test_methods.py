@@ -42,7 +42,9 @@ def test_variants_change_only_the_target_offset_and_the_spring_holding():
     assert bool(held.hold_springs)
     got = {n: methods.load(n, cfg) for n in methods.VARIANTS}
     assert {n: (float(p.contact_distance), bool(p.hold_springs)) for n, p in got.items()} == {
-        "admm_surface_target": (0.0, False), "admm_held_springs": (0.0, True)}
+        "admm_surface_target": (0.0, False), "admm_held_springs": (0.0, True),
+        "fixed_contact_surface_target": (0.0, False)}
+    assert bool(got.pop("fixed_contact_surface_target").baseline)
     for p in got.values():  # everything else is the configured ADMM
         assert (float(p.rho), bool(p.annealing), bool(p.baseline), int(p.iterations)) == (
             float(base.rho), True, False, cfg.admm.iterations)
