@@ -186,7 +186,7 @@ class InitConfig:
 @dataclass(frozen=True)
 class AdmmConfig:
     """ADMM refinement (GraspADMM authors' defaults: K = 50, rho = 1e3, alpha = 2e-4, 10
-    substeps, k_f = 500, lambda reset above 2e-2, cdist 1 mm)."""
+    substeps, k_f = 500, lambda reset above 2e-2; cdist 1 mm is scene.mjx_object_inflation)."""
 
     # "admm" (GraspADMM) or "fixed_contact" (Dexonomy's own refinement).
     mode: str = "admm"
@@ -196,12 +196,12 @@ class AdmmConfig:
     step_size: float = 2e-4
     substeps: int = 10
     spring_k: float = 500.0
-    # "substep": spring torques recomputed every substep; "step": set once per hand step and
-    # held over its substeps (Dexonomy's gen_grasp_admm).
+    # "substep": spring torques every substep; "step": held over the hand step (Dexonomy).
     spring_update: str = "substep"
     annealing: bool = True
     lambda_reset: float = 2e-2
-    contact_distance: float = 1e-3
+    # Hand targets this far outside the surface (m); 0 as Dexonomy's code: the fingers press.
+    contact_distance: float = 0.0
     # fixed_contact baseline (Dexonomy): springs along normal / tangential, iterations.
     baseline_normal_k: float = 500.0
     baseline_tangential_k: float = 100.0

@@ -12,9 +12,10 @@ plus the initialisation it starts from, so every method refines in the same batc
 
 :data:`VARIANTS` are further modes for A/B runs (``bench/quality.py --methods``), not in the
 paper's tables: ``admm_surface_target`` aims the hand points at the object surface itself, as
-Dexonomy's code does (the 1 mm inflation then stops them, so they press and the dual grows),
-instead of 1 mm outside it; ``admm_held_springs`` adds Dexonomy's spring torques held over each
-hand step; ``fixed_contact_surface_target`` is the fixed-contact baseline aiming at the surface.
+Dexonomy's code does (the 1 mm inflation then stops them, so they press and the dual grows;
+the default since ``admm.contact_distance`` = 0), ``admm_offset_target`` 1 mm outside it (the
+earlier default); ``admm_held_springs`` adds Dexonomy's spring torques held over each hand step;
+``fixed_contact_surface_target`` is the fixed-contact baseline aiming at the surface.
 
 ``load(name, cfg)`` gives the method's parameters for a config.
 """
@@ -57,6 +58,7 @@ REGISTRY = {
 }
 VARIANTS = {
     "admm_surface_target": Method(contact_distance=0.0),
+    "admm_offset_target": Method(contact_distance=1e-3),
     "admm_held_springs": Method(contact_distance=0.0, hold_springs=True),
     "fixed_contact_surface_target": Method(baseline=True, contact_distance=0.0),
 }

@@ -41,8 +41,10 @@ def test_variants_change_only_the_target_offset_and_the_spring_holding():
     held = methods.load("admm", load_config(None, ["admm.spring_update=step"]))
     assert bool(held.hold_springs)
     got = {n: methods.load(n, cfg) for n in methods.VARIANTS}
-    assert {n: (float(p.contact_distance), bool(p.hold_springs)) for n, p in got.items()} == {
-        "admm_surface_target": (0.0, False), "admm_held_springs": (0.0, True),
+    assert {n: (round(float(p.contact_distance), 6), bool(p.hold_springs))
+            for n, p in got.items()} == {
+        "admm_surface_target": (0.0, False), "admm_offset_target": (1e-3, False),
+        "admm_held_springs": (0.0, True),
         "fixed_contact_surface_target": (0.0, False)}
     assert bool(got.pop("fixed_contact_surface_target").baseline)
     for p in got.values():  # everything else is the configured ADMM
