@@ -16,7 +16,8 @@
   validated and failed ones (paper Fig. 3 / Fig. 6 style). Matplotlib, Agg backend.
 
 With ``--backend mujoco`` and no working OpenGL the grasp images are skipped with the reason;
-the plots are still made.
+the plots are still made. :func:`render_hand_pose` draws a hand alone at a joint pose with the
+matplotlib renderer (the template pictures of scenes/templates/).
 """
 
 from __future__ import annotations
@@ -204,27 +205,60 @@ def _shaded_triangles(data, geoms, local, light):
         v, f = local[g]
         if not len(f):
             continue
-        w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
-        tri = w[f]
-        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-        shade = 0.35 + 0.65 * np.abs(n @ light)
-        c = np.tile(np.asarray(rgba, float), (len(f), 1))
-        c[:, :3] *= shade[:, None]
-        tris.append(tri)
-        colours.append(c)
+        tris.append((v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g])[f])
+        colours.append(_shade(tris[-1], rgba, light))
     return tris, colours
+
+
+def _shade(tri: np.ndarray, rgba, light) -> np.ndarray:
+    """Lambert-shaded colours (F, 4) of triangles (F, 3, 3)."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    c = np.tile(np.asarray(rgba, float), (len(tri), 1))
+    c[:, :3] *= (0.35 + 0.65 * np.abs(n @ light))[:, None]
+    return c
+
+
+def _light(azim: float, elev: float) -> np.ndarray:
+    """Unit light direction for a matplotlib view: from the viewer, a little from above."""
+    a, e = np.radians(azim), np.radians(elev)
+    to_viewer = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    light = to_viewer + np.array([0.0, 0.0, 0.5])
+    return light / np.linalg.norm(light)
+
+
+def _matplotlib_image(tris, colours, point_sets, centre, half, px, azim, elev) -> np.ndarray:
+    """RGB image (px, px, 3) of triangles ((F, 3, 3) arrays, (F, 4) colours) drawn as one
+    depth-sorted ``Poly3DCollection`` in the cube ``centre`` +- ``half``, and (points, rgba)
+    sets on top."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(px / 100, px / 100), dpi=100)
+    ax = fig.add_axes((0, 0, 1, 1), projection="3d")
+    ax.computed_zorder = False  # contact points stay on top of the (one) mesh collection
+    ax.add_collection3d(Poly3DCollection(np.concatenate(tris), facecolors=np.concatenate(
+        colours), edgecolors="none", linewidths=0))
+    for pts, rgba in point_sets:
+        if len(pts):
+            ax.scatter(*np.asarray(pts).T, color=rgba[:3], s=12, depthshade=False, zorder=10)
+    for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+        set_lim(centre[k] - half, centre[k] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_axis_off()
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return img
 
 
 def render_unit_matplotlib(hand, unit: dict, indices, out_dir: Path, px: int = 480) -> list[Path]:
     """Pure-Python fallback (no OpenGL): the hand's and the object's collision geometry as one
     depth-sorted, Lambert-shaded ``Poly3DCollection``, same colours and viewpoint as the MuJoCo
     renderer, contact points drawn on top."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
     fr = _GraspFrames(hand, unit)
     m, sc = fr.model, fr.scene
     geoms = [(int(g), HAND_RGBA) for g in sc.hand_geoms] + [
@@ -233,37 +267,51 @@ def render_unit_matplotlib(hand, unit: dict, indices, out_dir: Path, px: int = 4
     # painter's algorithm orders them correctly against the small finger triangles.
     local = {g: _subdivided(*_geom_mesh(m, g), fr.size / 8) for g, _ in geoms}
     azim, elev = 135.0, 25.0  # MuJoCo camera azimuth 135, elevation -25 (looking down)
-    a, e = np.radians(azim), np.radians(elev)
-    to_viewer = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
-    light = to_viewer + np.array([0.0, 0.0, 0.5])
-    light /= np.linalg.norm(light)
+    light = _light(azim, elev)
     half = 1.25 * fr.size / 2 + 0.09
     written = []
     out_dir.mkdir(parents=True, exist_ok=True)
     for i in indices:
         hp, op = fr.pose(i)
         tris, colours = _shaded_triangles(fr.data, geoms, local, light)
-        fig = plt.figure(figsize=(px / 100, px / 100), dpi=100)
-        ax = fig.add_axes((0, 0, 1, 1), projection="3d")
-        ax.computed_zorder = False  # contact points stay on top of the (one) mesh collection
-        ax.add_collection3d(Poly3DCollection(np.concatenate(tris), facecolors=np.concatenate(
-            colours), edgecolors="none", linewidths=0))
-        for pts, rgba in ((hp, HAND_POINT_RGBA), (op, TARGET_RGBA)):
-            if len(pts):
-                ax.scatter(*pts.T, color=rgba[:3], s=12, depthshade=False, zorder=10)
-        ax.set_xlim(-half, half)
-        ax.set_ylim(-half, half)
-        ax.set_zlim(-half, half)
-        ax.set_box_aspect((1, 1, 1))
-        ax.view_init(elev=elev, azim=azim)
-        ax.set_axis_off()
-        fig.canvas.draw()
-        img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-        plt.close(fig)
+        img = _matplotlib_image(tris, colours, ((hp, HAND_POINT_RGBA), (op, TARGET_RGBA)),
+                                np.zeros(3), half, px, azim, elev)
         path = fr.path(out_dir, i)
         _save_png(img, path)
         written.append(path)
     return written
+
+
+def render_hand_pose(hand, joints, path: Path, points=(), px: int = 320, object_mesh=None,
+                     view: tuple[float, float] = (-65.0, 20.0)) -> Path:
+    """PNG of ``hand`` alone (fixed base, MJCF root pose) at ``joints`` (spec order), drawn
+    with matplotlib (no OpenGL): its collision geometry, ``points`` ((k, 3) world) in green and
+    an optional object (``object_mesh`` = world vertices (V, 3), faces (F, 3)) in blue; ``view``
+    = (azimuth, elevation) in degrees. Draws the template pictures of
+    scenes/templates/design_shadow.py."""
+    import mujoco
+
+    from mjx_graspadmm.assets.hands import is_collision_geom
+
+    model = hand.model()
+    data = mujoco.MjData(model)
+    for j, name in enumerate(hand.joint_names):
+        data.qpos[model.jnt_qposadr[model.joint(name).id]] = joints[j]
+    mujoco.mj_forward(model, data)
+    geoms = [(g, HAND_RGBA) for g in range(model.ngeom) if is_collision_geom(model, g)]
+    local = {g: _subdivided(*_geom_mesh(model, g), 0.01) for g, _ in geoms}
+    light = _light(*view)
+    tris, colours = _shaded_triangles(data, geoms, local, light)
+    if object_mesh is not None:
+        v, f = _subdivided(*object_mesh, 0.01)
+        tris.append(v[f])
+        colours.append(_shade(tris[-1], OBJECT_RGBA, light))
+    lo = np.concatenate(tris).reshape(-1, 3).min(0)
+    hi = np.concatenate(tris).reshape(-1, 3).max(0)
+    img = _matplotlib_image(tris, colours, ((np.asarray(points).reshape(-1, 3),
+                            HAND_POINT_RGBA),), (lo + hi) / 2, 0.55 * (hi - lo).max(), px, *view)
+    _save_png(img, Path(path))
+    return Path(path)
 
 
 def render_unit(hand, unit: dict, indices, out_dir: Path, px: int = 480,

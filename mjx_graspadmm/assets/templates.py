@@ -10,7 +10,8 @@ The project's own format (``scenes/templates/<hand>/*.yaml``)::
       - {body: th_tip, point: [0.012, 0, 0.035], normal: [1, 0, 0]}
     required_groups: [ff, mf, th]  # every listed group must touch (default: contact groups)
 
-Dexonomy's ``raw_anno/<type>.yaml`` format is read by :func:`load_dexonomy_templates`: a joint
+Dexonomy's ``raw_anno/<type>.yaml`` format is read by :func:`load_dexonomy_templates` (and by
+:func:`load_templates`, hence ``run.templates``, given the folder holding ``raw_anno/``): a joint
 pose ``qpos`` and per-body contacts, each a keypoint id from ``keypoint.yaml`` (body frame) or
 ``[x, y, z, nx, ny, nz]`` in the hand MJCF's world frame at that pose (the root body at its MJCF
 pose); body names map through ``body_map`` onto the hand spec. Explicit points are moved into
@@ -35,12 +36,13 @@ from mjx_graspadmm.config import read_yaml
 CATEGORIES = ("fingertip", "power", "intermediate", "precision")
 TEMPLATES_DIR = SCENES_DIR / "templates"
 
-# GRASP-taxonomy (Feix et al.) categories of the Dexonomy Allegro annotations.
-DEXONOMY_CATEGORIES = {
-    "1_Large_Diameter": "power", "4_Adducted_Thumb": "power", "10_Power_Disk": "power",
-    "18_Extension_Type": "power", "6_Prismatic_4_Finger": "precision",
-    "12_Precision_Disk": "precision", "16_Lateral": "intermediate",
-}
+# GRASP-taxonomy (Feix et al.) category of each of its 33 types, by number: Dexonomy names its
+# annotations <number>_<Type_Name> (spellings vary between hands: 18_Extension_Type for the
+# Allegro, 18_Extensior_Type for the Shadow hand).
+FEIX_INTERMEDIATE = (16, 20, 21, 23, 25, 29, 32)
+FEIX_PRECISION = (6, 7, 8, 9, 12, 13, 14, 22, 24, 27, 33)
+FEIX_CATEGORIES = {n: "intermediate" if n in FEIX_INTERMEDIATE else "precision"
+                   if n in FEIX_PRECISION else "power" for n in range(1, 34)}
 
 
 class TemplateError(ValueError):
@@ -215,12 +217,17 @@ def load_template(path: str | Path, hand: HandAsset) -> Template:
 
 def load_templates(hand: HandAsset, folder: str | Path | None = None,
                    names: Sequence[str] | None = None) -> list[Template]:
-    """All templates in ``folder`` (default: the built-in ones for this hand), sorted by name;
-    ``names`` selects a subset (prefixes allowed, e.g. ``["fingertip"]``)."""
+    """All templates in ``folder`` (default: the built-in ones for this hand,
+    ``scenes/templates/<hand name>/``), sorted by name; a folder holding Dexonomy's
+    ``raw_anno/`` is read by :func:`load_dexonomy_templates`. ``names`` selects a subset
+    (prefixes allowed, e.g. ``["fingertip"]``)."""
     folder = Path(folder) if folder is not None else TEMPLATES_DIR / hand.name
     if not folder.is_dir():
         raise TemplateError(f"template folder {folder}: not found")
-    out = [load_template(p, hand) for p in sorted(folder.glob("*.yaml"))]
+    if (folder / "raw_anno").is_dir():
+        out = load_dexonomy_templates(folder, hand)
+    else:
+        out = [load_template(p, hand) for p in sorted(folder.glob("*.yaml"))]
     if names:
         out = [t for t in out if any(t.name.startswith(n) for n in names)]
     if not out:
@@ -354,7 +361,10 @@ def _dexonomy_contacts(contact: Mapping, hand, model, data, keypoints, body_map,
 def _dexonomy_category(name: str, category_of: Mapping[str, str] | None) -> str:
     if name.startswith(("fingertip", "default")):
         return "fingertip"
-    return {**DEXONOMY_CATEGORIES, **(category_of or {})}.get(name, "power")
+    if category_of and name in category_of:
+        return category_of[name]
+    number = name.split("_", 1)[0]
+    return FEIX_CATEGORIES.get(int(number), "power") if number.isdigit() else "power"
 
 
 def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
@@ -364,7 +374,8 @@ def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
 
     ``body_map`` maps Dexonomy body names to the hand's (identity by default). The category is
     ``fingertip`` for names starting with "fingertip" or "default", else looked up in
-    ``category_of`` (Feix type name -> category), else ``power``.
+    ``category_of`` (type name -> category), else the Feix category of the name's leading type
+    number (:data:`FEIX_CATEGORIES`), else ``power`` (e.g. Dexonomy's Shadow ``mug``).
     """
     folder = Path(folder)
     anno_dir = folder / "raw_anno"
