@@ -13,6 +13,7 @@ import pytest
 from mjx_graspadmm.assets.hands import load_hand
 from mjx_graspadmm.assets.templates import (FEIX_CATEGORIES, TEMPLATES_DIR, load_templates,
                                             stack_templates)
+from tests.test_templates import _contact_world
 
 # Every contact normal of a template points within this angle of the centre fitted to its
 # contacts (a sphere's centre, or a cylinder's axis). The designs' worst is 25.5° (5_Light_Tool:
@@ -36,14 +37,7 @@ def templates(hand):
 
 
 def _world_contacts(model, data, t):
-    data.qpos[:] = t.joints
-    mujoco.mj_forward(model, data)
-    pts, nrm = [], []
-    for b, p, n in zip(t.contact_bodies, t.contact_points, t.contact_normals):
-        R = data.body(b).xmat.reshape(3, 3)
-        pts.append(data.body(b).xpos + R @ p)
-        nrm.append(R @ n)
-    return np.array(pts), np.array(nrm)
+    return _contact_world(None, model, data, t)   # the Allegro tests' helper, hand-agnostic
 
 
 def _nearest_point(p, n, proj=np.eye(3)):
