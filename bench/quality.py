@@ -147,14 +147,15 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
 
     cfg = pipe.cfg
     A, M = cfg.init.attempts, len(names)
-    inits = inits or [{**methods.REGISTRY, **methods.VARIANTS}[n].init for n in names]
+    inits = inits or [methods.ALL[n].init for n in names]
     stacked = AdmmParams.stack(with_filter_friction(params, frictions), [A] * M)
     refiner = Refiner(pipe.hand, cfg)
     def refine_methods(scaled, batch, required, sharding=None):  # the refiner protocol
         return refiner.refine(scaled, batch, required, stacked, sharding=sharding)
     val_cfgs = validation_configs(cfg, frictions, M)
-    records = {n: list((previous or ({}, {}))[0].get(n, [])) for n in names}
-    seconds = {n: float((previous or ({}, {}))[1].get(n, 0.0)) for n in names}
+    old_records, old_seconds = previous or ({}, {})
+    records = {n: list(old_records.get(n, [])) for n in names}
+    seconds = {n: float(old_seconds.get(n, 0.0)) for n in names}
     done_units = {(r["object"], float(r["size"])) for r in records[names[0]]}
     units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes
              if (o.name, float(s)) not in done_units]
@@ -341,12 +342,12 @@ class Run:
 
 
 def parse_args(argv=None):
-    from mjx_graspadmm.methods import REGISTRY, VARIANTS
+    from mjx_graspadmm.methods import ALL, REGISTRY
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_common(ap)
     ap.add_argument("--methods", nargs="+", default=list(REGISTRY),
-                    choices=[*REGISTRY, *VARIANTS])
+                    choices=list(ALL))
     ap.add_argument("--save-records", default="", metavar="JSON",
                     help="also write every attempt's record (merge split runs with --merge)")
     ap.add_argument("--resume", default="", metavar="JSON",

@@ -205,14 +205,17 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
         return jnp.einsum("mvk,mk->v", jacp, force)
 
     # Held springs (Dexonomy): the torques of the hand step's start act over all its substeps,
-    # so a finger stopped by the object keeps pressing with its initial spring force.
+    # so a finger stopped by the object keeps pressing with its initial spring force. The first
+    # substep's torques are these in either mode, so they are computed once (the cond on the
+    # unbatched substep index stays a branch under vmap).
     held = spring_torques(moved)
 
-    def substep(d, _):
-        qfrc = jnp.where(params.hold_springs, held, spring_torques(d))
+    def substep(d, i):
+        qfrc = jax.lax.cond(i == 0, lambda d: held, lambda d: jnp.where(
+            params.hold_springs, held, spring_torques(d)), d)
         return mjx.step(mx, d.replace(qfrc_applied=qfrc)), None
 
-    moved, _ = jax.lax.scan(substep, moved, None, length=a.substeps)
+    moved, _ = jax.lax.scan(substep, moved, jnp.arange(a.substeps))
     moved = mjx.kinematics(mx, moved)
     hand_moves = baseline | (params.rho > 0)
     d = _select(hand_moves, moved, d)

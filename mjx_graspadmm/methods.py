@@ -62,14 +62,14 @@ VARIANTS = {
     "admm_held_springs": Method(contact_distance=0.0, hold_springs=True),
     "fixed_contact_surface_target": Method(baseline=True, contact_distance=0.0),
 }
+ALL = {**REGISTRY, **VARIANTS}   # every name load() takes
 
 
 def load(name: str, cfg: Config) -> AdmmParams:
     """The ADMM parameters of method ``name`` under ``cfg`` (KeyError names the choices)."""
-    every = {**REGISTRY, **VARIANTS}
-    if name not in every:
-        raise KeyError(f"unknown method {name!r}; one of {', '.join(every)}")
-    m = every[name]
+    if name not in ALL:
+        raise KeyError(f"unknown method {name!r}; one of {', '.join(ALL)}")
+    m = ALL[name]
     p = AdmmParams.from_config(dataclasses.replace(cfg, admm=dataclasses.replace(
         cfg.admm, mode="admm")))
     if m.baseline:
