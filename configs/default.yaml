@@ -44,12 +44,14 @@ scene:
 
 init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
   max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0, qp_mu: 0.6, qp_mu_t: 0.0,
-  qp_iterations: 100, selection: pooled, selection_pool: 4.0}
+  qp_iterations: 100, selection: auto, selection_pool: 4.0}
 
 admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0, spring_update: substep,
   annealing: true, lambda_reset: 0.02, contact_distance: 0.0, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
   baseline_iterations: 20, baseline_tolerance: 0.0001, batch_size: 1024, gpu_max_penetration: 0.0003,
   gpu_max_sphere_penetration: 0.003, gpu_max_metric: .inf}
+
+templates: {bootstrap: true, mode: hybrid, max_generations: 2, buffer: 1024}
 
 validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duration: 2.0, max_translation: 0.05,
   max_rotation_deg: 15.0, squeeze_gain: 10.0, pregrasp_margin: 0.045, pregrasp_steps: 20, pregrasp_waypoints: 10,
@@ -57,4 +59,4 @@ validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duratio
   approach_waypoints: 10, approach: path, check_every: 50, borderline_band: 3.0, max_qp_contacts: 24, external_max_penetration: 0.01}
 
 run: {objects: builtin, hand: allegro_right, output: outputs/default, seed: 0, devices: 0, log_level: INFO,
-  templates: fingertip_4}
+  templates: auto}

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 import yaml
 
 from mjx_graspadmm.config_rules import (  # noqa: F401 - re-exported
-    RENDER_BACKENDS, RULES, ConfigError, check_keys, check_relations, check_runtime)
+    RENDER_BACKENDS, RULES, ConfigError, check_keys, check_relations, check_runtime, coerce)
 from mjx_graspadmm.fileio import write_text_atomic
 
 
@@ -158,7 +158,7 @@ class InitConfig:
 
     surface_points: int = 1024
     rotations: int = 8
-    hypotheses: int = 8192
+    hypotheses: int = 8192   # per object-size; per template with selection per_template
     align_steps: int = 100
     align_lr: float = 1e-2
     attempts: int = 100
@@ -173,10 +173,10 @@ class InitConfig:
     # Projected-gradient iterations of the (loose) QP screen at initialisation.
     qp_iterations: int = 100
     # How the attempts are shared among the templates: "per_template" (round-robin over the
-    # templates with valid hypotheses, as Dexonomy's per-template initialisation) or "pooled"
-    # (farthest-point selection over all valid hypotheses, whatever their template; 8.8 GSR
-    # points higher than per_template on 4 shared objects x 3 sizes x 16 attempts).
-    selection: str = "pooled"
+    # templates with valid hypotheses, as Dexonomy's per-template initialisation), "pooled"
+    # (farthest points over all valid hypotheses: 8.8 GSR points higher on 4 shared objects),
+    # or "auto": per_template for taxonomy (type-aware) templates, else pooled.
+    selection: str = "auto"
     # The pool the attempts are drawn from, as a multiple of ``attempts``: the valid hypotheses
     # of lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen and
     # draws its 10 final ones from them by farthest points); 0 = every valid hypothesis.
@@ -217,6 +217,22 @@ class AdmmConfig:
     # none; the validation's QP on MuJoCo's contacts is cheap, the projections are not those
     # contacts: a bound of 1e-3 rejected 6 of the 103 grasps the validation kept, 4 objects).
     gpu_max_metric: float = float("inf")
+
+
+@dataclass(frozen=True)
+class TemplatesConfig:
+    """Template bootstrapping (:mod:`mjx_graspadmm.template_library`), as Dexonomy's base
+    config (tmpl_upd_mode hybrid, tmpl_max_evo 2, tmpl_max_buf 1024)."""
+
+    # Validated grasps of a type become templates of that type for later object-sizes.
+    bootstrap: bool = True
+    # A new template's contacts: "orig" (its parent's), "real" (the grasp's own MuJoCo
+    # contacts) or "hybrid" (the parent's, each moved onto a real one of its link nearby).
+    mode: str = "hybrid"
+    # Grasps of templates up to this many generations from an original become templates.
+    max_generations: int = 2
+    # Templates per type, its original included (FIFO beyond).
+    buffer: int = 1024
 
 
 @dataclass(frozen=True)
@@ -278,9 +294,9 @@ class RunConfig:
     seed: int = 0
     devices: int = 0  # 0 = all local accelerators
     log_level: str = "INFO"
-    # Name prefixes of the hand's built-in templates ("" = all) or a folder of template YAMLs;
-    # default the paper's 4-fingertip grasps (GSR 66.5 % vs 40.3 % with all, bench/RESULTS.md).
-    templates: str = "fingertip_4"
+    # Name prefixes of the hand's built-in templates ("" = all), a folder of template YAMLs, or
+    # "auto": the hand spec's `templates` (Allegro: the paper's 4-fingertip grasps; Shadow: all).
+    templates: str = "auto"
     # "auto": the built-in objects on a CPU-only machine run the small demo profile
     # (pipeline.DEMO_PROFILE, recorded in the manifest); everything else runs the config as
     # given. "full": always the config as given (the paper's settings by default).
@@ -310,49 +326,9 @@ class Config:
     scene: SceneConfig = field(default_factory=SceneConfig)
     init: InitConfig = field(default_factory=InitConfig)
     admm: AdmmConfig = field(default_factory=AdmmConfig)
+    templates: TemplatesConfig = field(default_factory=TemplatesConfig)
     validate: ValidateConfig = field(default_factory=ValidateConfig)
     run: RunConfig = field(default_factory=RunConfig)
-
-
-def _coerce(value: Any, tp: Any, where: str) -> Any:
-    """Convert a YAML value to the annotated type, or raise ConfigError naming ``where``."""
-    origin = typing.get_origin(tp)
-    if tp is float:
-        if isinstance(value, bool):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        number = None
-        if isinstance(value, (int, float)):
-            number = float(value)
-        elif isinstance(value, str):  # YAML 1.1 reads "1e3" and "inf" as strings
-            try:
-                number = float(value.strip().replace(".inf", "inf"))
-            except ValueError:
-                pass
-        if number is not None and number == number:  # NaN is never a valid setting
-            return number
-        raise ConfigError(f"{where}: expected a number, got {value!r}")
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true/false, got {value!r}")
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: expected a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ConfigError(f"{where}: expected a list of {len(args)} values, got {len(value)}")
-        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-    raise ConfigError(f"{where}: unsupported type {tp}")  # pragma: no cover - programming error
 
 
 def _section_types(section_cls: type) -> dict[str, Any]:
@@ -379,7 +355,7 @@ def _apply(cfg: Config, updates: Mapping[str, Any], source: str) -> Config:
             if key not in types_:
                 raise ConfigError(
                     f"{source}: unknown key {sec_name}.{key} (known: {sorted(types_)})")
-            changes[key] = _coerce(value, types_[key], f"{source}: {sec_name}.{key}")
+            changes[key] = coerce(value, types_[key], f"{source}: {sec_name}.{key}")
             changed.append(f"{sec_name}.{key}")
         new_sections[sec_name] = dataclasses.replace(current, **changes)
     out = dataclasses.replace(cfg, **new_sections)

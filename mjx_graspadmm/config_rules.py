@@ -5,6 +5,7 @@ naming the key and where it came from."""
 from __future__ import annotations
 
 import dataclasses
+import typing
 from typing import TYPE_CHECKING, Any, Sequence
 
 if TYPE_CHECKING:
@@ -93,7 +94,7 @@ RULES: dict[str, Any] = {
     "init.max_alignment_distance": "nonneg", "init.max_normal_misalignment": "nonneg",
     "init.max_penetration": "nonneg", "init.qp_threshold": "nonneg",
     "init.qp_mu": "nonneg", "init.qp_mu_t": "nonneg",
-    "init.qp_iterations": "int_pos", "init.selection": _choice("pooled", "per_template"),
+    "init.qp_iterations": "int_pos", "init.selection": _choice("auto", "pooled", "per_template"),
     "init.selection_pool": "nonneg",
     "admm.mode": _choice(*_ADMM_MODES), "admm.iterations": "int_pos", "admm.rho": "rho",
     "admm.step_size": "pos", "admm.substeps": "int_pos", "admm.spring_k": "pos",
@@ -103,6 +104,8 @@ RULES: dict[str, Any] = {
     "admm.baseline_iterations": "int_pos", "admm.baseline_tolerance": "nonneg",
     "admm.batch_size": "int_pos", "admm.gpu_max_penetration": "nonneg",
     "admm.gpu_max_sphere_penetration": "nonneg", "admm.gpu_max_metric": "rho",
+    "templates.bootstrap": "bool", "templates.mode": _choice("orig", "real", "hybrid"),
+    "templates.max_generations": "int_nonneg", "templates.buffer": "int_pos",
     "validate.contact_tolerance": "nonneg", "validate.disturbance_force": "nonneg",
     "validate.disturbance_duration": "pos", "validate.max_translation": "pos",
     "validate.max_rotation_deg": "angle_deg", "validate.squeeze_gain": "nonneg",
@@ -173,3 +176,44 @@ def check_runtime(cfg: Config) -> None:
     if cfg.scene.mjx_impl == "warp" and importlib.util.find_spec("warp") is None:
         raise ConfigError("scene.mjx_impl=warp needs the warp-lang package (pip install "
                           "warp-lang), which is not installed; use scene.mjx_impl=jax")
+
+
+def coerce(value: Any, tp: Any, where: str) -> Any:
+    """Convert a YAML value to the annotated type, or raise ConfigError naming ``where``."""
+    origin = typing.get_origin(tp)
+    if tp is float:
+        if isinstance(value, bool):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        number = None
+        if isinstance(value, (int, float)):
+            number = float(value)
+        elif isinstance(value, str):  # YAML 1.1 reads "1e3" and "inf" as strings
+            try:
+                number = float(value.strip().replace(".inf", "inf"))
+            except ValueError:
+                pass
+        if number is not None and number == number:  # NaN is never a valid setting
+            return number
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected a list of {len(args)} values, got {len(value)}")
+        return tuple(coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    raise ConfigError(f"{where}: unsupported type {tp}")  # pragma: no cover - programming error

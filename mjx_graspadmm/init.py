@@ -3,7 +3,9 @@
 Per object-size:
 
 1. hypotheses = evenly sampled surface points (inward normals) x in-plane rotations, each with a
-   random template and a random anchor contact of that template;
+   random template and a random anchor contact of that template (``init.selection`` =
+   per_template: ``init.hypotheses`` for each template, as Dexonomy initialises every template
+   on its own);
 2. place the hand so the anchor contact sits on the surface point with its outward hand normal
    along the inward object normal (opposed normals), rotated about that normal by the in-plane
    angle;
@@ -41,14 +43,17 @@ from mjx_graspadmm.config import InitConfig, QualityConfig
 
 @partial(jax.tree_util.register_dataclass,
          data_fields=["points", "normals", "body_index", "mask", "spheres", "sphere_radius",
-                      "joints"], meta_fields=[])
+                      "joints", "fill"], meta_fields=[])
 @dataclasses.dataclass(frozen=True)
 class TemplateFrames:
-    """Template geometry in the hand-root frame at each template's joint pose.
+    """Template geometry in the hand-root frame at each template slot's joint pose.
 
-    points, normals (T, m, 3): contact points / outward normals; body_index, mask (T, m);
-    spheres (T, S, 3): centres of spheres covering the hand's collision geoms; sphere_radius (S,);
-    joints (T, nj).
+    The T templates (grasp types) have B slots each, K = T * B in all, type t in slots
+    [t * B, (t + 1) * B): slot t * B is the template itself, the others hold templates
+    bootstrapped from its grasps (:mod:`mjx_graspadmm.template_library`; B = 1 without).
+    points, normals (K, m, 3): contact points / outward normals; body_index, mask (K, m);
+    spheres (K, S, 3): centres of spheres covering the hand's collision geoms; sphere_radius (S,);
+    joints (K, nj); fill (T,): the filled slots of each type (the first ``fill[t]``).
     """
 
     points: jax.Array
@@ -58,11 +63,12 @@ class TemplateFrames:
     spheres: jax.Array
     sphere_radius: jax.Array
     joints: jax.Array
+    fill: jax.Array
 
 
 @partial(jax.tree_util.register_dataclass,
          data_fields=["root_pos", "root_quat", "joints", "body_index", "hand_points",
-                      "object_points", "object_normals", "mask", "template", "valid",
+                      "object_points", "object_normals", "mask", "template", "slot", "valid",
                       "contact_distance", "align_distance", "penetration", "metric"],
          meta_fields=[])
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +79,8 @@ class Candidates:
     body_index (N, m): index into ``hand.body_names`` of each contact's link;
     hand_points (N, m, 3): contact points in their link frame;
     object_points, object_normals (N, m, 3): closest surface points / inward normals (targets);
-    mask (N, m): real contacts; template (N,): template index;
+    mask (N, m): real contacts; template (N,): template index (the grasp type); slot (N,): its
+    template slot (:class:`TemplateFrames`; = template without bootstrapping);
     valid (N,): passed every filter; contact_distance (N, m): each contact's distance to the
     surface (m, 0 if padded); align_distance (N,): mean contact distance (m);
     penetration (N,): approximate deepest penetration (m); metric (N,): QP metric e.
@@ -88,6 +95,7 @@ class Candidates:
     object_normals: jax.Array
     mask: jax.Array
     template: jax.Array
+    slot: jax.Array
     valid: jax.Array
     contact_distance: jax.Array
     align_distance: jax.Array
@@ -130,7 +138,8 @@ def template_frames(hand: HandAsset, templates: TemplateSet,
     return TemplateFrames(points=f32(pts), normals=f32(nrm),
                           body_index=jnp.asarray(templates.body_index),
                           mask=jnp.asarray(templates.mask), spheres=f32(spheres),
-                          sphere_radius=f32(radius), joints=f32(templates.joints))
+                          sphere_radius=f32(radius), joints=f32(templates.joints),
+                          fill=jnp.ones(T, jnp.int32))
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int):
@@ -152,21 +161,28 @@ def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
 
 
 def place(frames: TemplateFrames, surface_points, surface_normals, key, rotations_per_point: int,
-          num_hypotheses: int):
+          num_hypotheses: int, balanced: bool = False):
     """Step 1, H hypotheses: a template, one of its contacts (the anchor) and a surface point
     each, the anchor's normal turned onto the point's inward normal, then turned about it by one
     of ``rotations_per_point`` even angles. (surface point, angle) pairs cover S x R evenly;
-    templates and anchors are random. Returns (R (H, 3, 3), translation (H, 3), template (H,))."""
+    templates (``balanced``: template i mod T for hypothesis i), their filled slots and anchors
+    are random. Returns (R (H, 3, 3), translation (H, 3), template (H,), slot (H,))."""
     H = num_hypotheses
     S = surface_points.shape[0]
-    T = frames.mask.shape[0]
+    T = frames.fill.shape[0]
+    B = frames.mask.shape[0] // T
     k_t, k_a, k_s = jax.random.split(key, 3)
     pair = jnp.arange(H) % (S * rotations_per_point)
     s_idx = jax.random.permutation(k_s, S)[pair // rotations_per_point]
     angle = 2 * jnp.pi * (pair % rotations_per_point) / rotations_per_point
-    t_idx = jax.random.randint(k_t, (H,), 0, T)
+    t_idx = jnp.arange(H) % T if balanced else jax.random.randint(k_t, (H,), 0, T)
+    slot = t_idx
+    if B > 1:  # a filled slot of the type, uniformly (Dexonomy samples its buffer uniformly)
+        u = jax.random.uniform(jax.random.fold_in(k_t, 1), (H,))
+        slot = t_idx * B + jnp.minimum(jnp.floor(u * frames.fill[t_idx]).astype(jnp.int32),
+                                       frames.fill[t_idx] - 1)
     counts = jnp.sum(frames.mask, axis=1)
-    a_idx = jnp.floor(jax.random.uniform(k_a, (H,)) * counts[t_idx]).astype(jnp.int32)
+    a_idx = jnp.floor(jax.random.uniform(k_a, (H,)) * counts[slot]).astype(jnp.int32)
 
     def one(t, a, s, theta):
         p_a, n_a = frames.points[t, a], frames.normals[t, a]
@@ -174,8 +190,8 @@ def place(frames: TemplateFrames, surface_points, surface_normals, key, rotation
         R = rotations.axis_angle_matrix(n_s * theta) @ rotations.rotation_between(n_a, n_s)
         return R, surface_points[s] - R @ p_a
 
-    R0, t0 = jax.vmap(one)(t_idx, a_idx, s_idx, angle)
-    return R0, t0, t_idx
+    R0, t0 = jax.vmap(one)(slot, a_idx, s_idx, angle)
+    return R0, t0, t_idx, slot
 
 
 def _adam(grad_fn, params, lr: float, steps: int, b1=0.9, b2=0.999, eps=1e-8):
@@ -198,6 +214,10 @@ def _adam(grad_fn, params, lr: float, steps: int, b1=0.9, b2=0.999, eps=1e-8):
     return params
 
 
+# Hypotheses aligned at once (more run in sequence): the default 8,192 in one go.
+ALIGN_CHUNK = 8192
+
+
 def align(tensors, frames: TemplateFrames, t_idx, R0, t0, cfg: InitConfig):
     """Step 2: each hypothesis' rigid correction (axis-angle, translation / object size) that
     brings its contacts onto the surface with matching normals, by ``cfg.align_steps`` Adam
@@ -216,8 +236,20 @@ def align(tensors, frames: TemplateFrames, t_idx, R0, t0, cfg: InitConfig):
         return jnp.sum(jnp.where(frames.mask[t], per, 0.0))
 
     grad_fn = jax.vmap(jax.grad(loss_fn), in_axes=(0, 0, 0, 0))
-    zeros = jnp.zeros((t_idx.shape[0], 6), jnp.float32)
-    params = _adam(lambda p: grad_fn(p, t_idx, R0, t0), zeros, cfg.align_lr, cfg.align_steps)
+
+    def run(t, R_init, t_init):
+        zeros = jnp.zeros((t.shape[0], 6), jnp.float32)
+        return _adam(lambda p: grad_fn(p, t, R_init, t_init), zeros, cfg.align_lr,
+                     cfg.align_steps)
+
+    H = t_idx.shape[0]
+    if H <= ALIGN_CHUNK:
+        params = run(t_idx, R0, t0)
+    else:  # per-template runs: T x init.hypotheses at once would not fit a GPU's memory
+        pad = -H % ALIGN_CHUNK
+        chunks = [jnp.concatenate([x, jnp.repeat(x[:1], pad, 0)]).reshape(
+            (-1, ALIGN_CHUNK, *x.shape[1:])) for x in (t_idx, R0, t0)]
+        params = jax.lax.map(lambda a: run(*a), tuple(chunks)).reshape(-1, 6)[:H]
     R = jax.vmap(rotations.axis_angle_matrix)(params[:, :3]) @ R0
     return R, t0 + params[:, 3:] * size
 
@@ -299,14 +331,23 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     return jnp.concatenate([first[None], picks])
 
 
-def selection_pool(valid, metric, loss, size: int):
+def selection_pool(valid, metric, loss, size: int, template=None, num_templates: int = 1):
     """(H,) the hypotheses the attempts are drawn from: every valid one for ``size`` 0, else the
-    ``size`` valid ones of lowest screen QP residual (ties broken by the alignment loss)."""
+    ``size`` valid ones of lowest screen QP residual (ties broken by the alignment loss). With
+    ``template`` (H,) given, ``ceil(size / num_templates)`` of each template, so the templates
+    that pass the QP screen most easily do not fill the whole pool."""
     if size <= 0 or size >= valid.shape[0]:
         return valid
-    order = jnp.lexsort((loss, jnp.where(valid, metric, jnp.inf)))
-    best = jnp.zeros_like(valid).at[order[:size]].set(True)
-    return valid & best
+    key = jnp.where(valid, metric, jnp.inf)
+    if template is None:
+        order = jnp.lexsort((loss, key))
+        return valid & jnp.zeros_like(valid).at[order[:size]].set(True)
+    order = jnp.lexsort((loss, key, template))            # by template, then by residual
+    tmpl = template[order]
+    first = jnp.searchsorted(tmpl, jnp.arange(num_templates))   # each template's first slot
+    rank = jnp.arange(valid.shape[0]) - first[tmpl]
+    keep = rank < -(-size // num_templates)
+    return valid & jnp.zeros_like(valid).at[order].set(keep)
 
 
 @partial(jax.jit, static_argnames=("cfg", "qcfg", "num_hypotheses"))
@@ -315,31 +356,34 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     """Candidates for one object-size: place -> align -> screen -> select (see the module
     docstring). ``tensors``: its MeshTensors (scaled); ``surface_points/normals`` (S, 3) from
     :func:`sample_surface`; ``center`` (3,) the centre of mass (metres)."""
-    H = num_hypotheses or cfg.hypotheses
+    balanced = cfg.selection == "per_template"
+    T = frames.fill.shape[0]
+    H = (num_hypotheses or cfg.hypotheses) * (T if balanced else 1)
     m = frames.mask.shape[1]
     N = cfg.attempts
-    R0, t0, t_idx = place(frames, surface_points, surface_normals, key, cfg.rotations, H)
-    R, trans = align(tensors, frames, t_idx, R0, t0, cfg)
-    s = screen(tensors, frames, R, trans, t_idx, center, cfg, qcfg)
-    balanced = cfg.selection == "per_template"
-    pool = selection_pool(s["valid"], s["metric"], s["loss"], round(cfg.selection_pool * N))
-    sel = select(R, trans, pool, s["loss"], tensors.scale, N,
-                 t_idx if balanced else None, frames.mask.shape[0])
-    t_sel = t_idx[sel]
+    R0, t0, t_idx, slot = place(frames, surface_points, surface_normals, key, cfg.rotations, H,
+                                balanced)
+    R, trans = align(tensors, frames, slot, R0, t0, cfg)
+    s = screen(tensors, frames, R, trans, slot, center, cfg, qcfg)
+    pool = selection_pool(s["valid"], s["metric"], s["loss"], round(cfg.selection_pool * N),
+                          t_idx if balanced else None, T)
+    sel = select(R, trans, pool, s["loss"], tensors.scale, N, t_idx if balanced else None, T)
+    k_sel = slot[sel]
     return Candidates(
         root_pos=trans[sel], root_quat=rotations.mat_to_quat(R[sel]),
-        joints=frames.joints[t_sel], body_index=frames.body_index[t_sel],
+        joints=frames.joints[k_sel], body_index=frames.body_index[k_sel],
         hand_points=jnp.zeros((N, m, 3)),  # filled by with_hand_points (static per template)
         object_points=s["object_points"][sel], object_normals=s["object_normals"][sel],
-        mask=frames.mask[t_sel], template=t_sel, valid=s["valid"][sel],
+        mask=frames.mask[k_sel], template=t_idx[sel], slot=k_sel, valid=s["valid"][sel],
         contact_distance=s["contact_distance"][sel], align_distance=s["align_distance"][sel],
         penetration=s["penetration"][sel], metric=s["metric"][sel])
 
 
 def with_hand_points(cands: Candidates, templates: TemplateSet) -> Candidates:
-    """Fill the link-frame hand contact points from the template set."""
+    """Fill the link-frame hand contact points from the template set (one entry per slot:
+    the run's templates, or a ``TemplateLibrary``'s ``slots``)."""
     return dataclasses.replace(
-        cands, hand_points=jnp.asarray(templates.points, jnp.float32)[cands.template])
+        cands, hand_points=jnp.asarray(templates.points, jnp.float32)[cands.slot])
 
 
 @jax.jit

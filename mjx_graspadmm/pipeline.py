@@ -20,8 +20,10 @@ One *unit* of work is one object at one size. Per unit:
    the main thread starts the next unit's GPU work;
 5. the unit's ``.npz`` is written atomically, then the orbax checkpoint and the manifest.
 
-Randomness of a unit comes only from ``dataset.unit_seed(run.seed, object hash, size)``, so the
-order of the units and resuming do not change any result.
+Randomness of a unit comes only from ``dataset.unit_seed(run.seed, object hash, size)``; with
+template bootstrapping (``templates.bootstrap``, :mod:`mjx_graspadmm.template_library`) unit k
+also draws templates from the grasps of the finished units before k - 1 (rebuilt from their
+files on resume), so resuming does not change any result; without it, neither does the order.
 
 Resume: at start the output folder is scanned; a unit whose file is complete (readable, right
 key) is never redone, whether or not the checkpoint recorded it (a kill between the two).
@@ -45,10 +47,11 @@ from typing import Callable, Sequence
 import numpy as np
 
 from mjx_graspadmm import dataset as ds
-from mjx_graspadmm import report, schema, stages
+from mjx_graspadmm import report, schema, stages, template_library
 from mjx_graspadmm.config import Config, ConfigError, save_config
 from mjx_graspadmm.run_config import (MESH_AXIS, check_run_config, config_fingerprint,
-                                      effective_config, make_mesh)
+                                      effective_config, make_mesh, resolve_selection,
+                                      resolve_templates)
 from mjx_graspadmm.run_state import (ObjectEntry, PipelineError,
                                      RunState, RunSummary, Unit, fatal_write, kill_point,
                                      output_error)
@@ -73,7 +76,6 @@ class Pipeline:
                  refine_fn: Callable | None = None, progress: bool | None = None):
         import jax
 
-        from mjx_graspadmm import init
         from mjx_graspadmm.assets.hands import load_hand, validation_hand
         from mjx_graspadmm.assets.templates import load_templates, stack_templates
 
@@ -86,14 +88,16 @@ class Pipeline:
         self.cfg, self.profile = effective_config(cfg, self.backend, objects is not None)
         self.hand = hand if hand is not None else load_hand(cfg.run.hand)
         validation_hand(self.hand, cfg.validate.hand_mjcf)  # a bad model stops here, not mid-run
-        t = cfg.run.templates.strip()
+        self.cfg = resolve_templates(self.cfg, self.hand)
+        t = self.cfg.run.templates.strip()
         if t and Path(t).is_dir():
             tmpl = load_templates(self.hand, folder=t)
         else:
             tmpl = load_templates(self.hand, names=[s.strip() for s in t.split(",") if s.strip()]
                                   or None)
         self.templates = stack_templates(tmpl, self.hand)
-        self.frames = init.template_frames(self.hand, self.templates)
+        self.cfg = resolve_selection(self.cfg, self.templates.categories)
+        self.library = template_library.TemplateLibrary(self.hand, self.templates, self.cfg)
         self.mesh = make_mesh(cfg.run.devices)
         self.sharding = None
         if self.mesh is not None:
@@ -177,9 +181,9 @@ class Pipeline:
         sp, sn = init.sample_surface(*scaled.surface(),
                                      self.cfg.init.surface_points, seed)
         cands = self._init_fn(self.cfg.init.attempts)(
-            scaled.tensors.to_jax(), self.frames, sp, sn,
+            scaled.tensors.to_jax(), self.library.frames(), sp, sn,
             jnp.asarray(scaled.center_of_mass, jnp.float32), jax.random.PRNGKey(seed))
-        cands = init.with_hand_points(cands, self.templates)
+        cands = init.with_hand_points(cands, self.library.slots)
         return jax.tree_util.tree_map(np.asarray, cands)
 
     def refine(self, scaled, cands, refine_fn: Callable | None = None
@@ -198,16 +202,19 @@ class Pipeline:
         return stages.validate_survivors(self.hand, self.templates, scaled, res, errors,
                                          cfg or self.cfg)
 
-    def unit_arrays(self, unit: Unit, seed: int, scaled, cands, res, errors, v) -> dict:
-        """Every array of one object-size file (:func:`schema.unit_arrays`)."""
+    def unit_arrays(self, unit: Unit, seed: int, scaled, cands, res, errors, v,
+                    slot_info: dict | None = None) -> dict:
+        """Every array of one object-size file (:func:`schema.unit_arrays`; ``slot_info``:
+        the candidates' ``TemplateLibrary.slot_info``, taken at initialisation)."""
         return schema.unit_arrays(self.cfg, config_fingerprint(self.cfg)[0], self.hand,
-                                  self.templates, unit, seed, scaled, cands, res, errors, v)
+                                  self.templates, unit, seed, scaled, cands, res, errors, v,
+                                  slot_info or self.library.slot_info(cands.slot))
 
     def manifest(self, objects: list[ObjectEntry], units: list[Unit], state: RunState,
                  files: dict) -> dict:
         return report.manifest(self.cfg, self.hand, self.templates, self.profile, self.backend,
                                self.mesh.size if self.mesh is not None else 1, objects, units,
-                               state, files)
+                               state, files, self.library.summary())
 
     def _check_resume(self):
         old = ds.read_manifest(self.out)
@@ -268,6 +275,7 @@ class Pipeline:
                  self.backend, self.mesh.size if self.mesh is not None else 1)
         objects = self.load_objects()
         units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes]
+        self.library = template_library.TemplateLibrary(self.hand, self.templates, cfg)
         state = RunState(self.out, cfg.run.seed)
         self._reconcile(units, state)
         files = {}
@@ -306,13 +314,21 @@ class Pipeline:
 
     def _process(self, pending: list[Unit], objects, units, state, files, bar) -> None:
         """GPU stage of each pending unit, then its CPU stage: with ``run.overlap`` in one
-        background thread, at most one unit validating behind the GPU work."""
+        background thread, at most one unit validating behind the GPU work. Before unit k's
+        GPU stage the template library takes the grasps of the finished units before k - 1
+        (waiting for such a unit's validation when a resumed run skipped the one between)."""
         counters = {"attempts": 0, "successes": 0, "t0": time.time()}
         pool = ThreadPoolExecutor(1, thread_name_prefix="validate") if self.cfg.run.overlap \
             else None
-        queue: deque = deque()
+        queue: deque = deque()   # (unit index, future)
+        index = {u.key: i for i, u in enumerate(units)}
         try:
             for u in pending:
+                k = index[u.key]
+                if self.library.grows:
+                    while queue and queue[0][0] <= k - 2:
+                        queue.popleft()[1].result()
+                    self._grow_library(units, k - 1, state)
                 gpu = self._gpu_stage(u, objects, units, state, files, bar)
                 if gpu is None:
                     continue
@@ -320,14 +336,27 @@ class Pipeline:
                     self._cpu_stage(u, gpu, objects, units, state, files, bar, counters)
                     continue
                 while len(queue) >= 1:  # at most one unit validating behind the GPU
-                    queue.popleft().result()
-                queue.append(pool.submit(self._cpu_stage, u, gpu, objects, units, state,
-                                         files, bar, counters))
+                    queue.popleft()[1].result()
+                queue.append((k, pool.submit(self._cpu_stage, u, gpu, objects, units, state,
+                                             files, bar, counters)))
             while queue:
-                queue.popleft().result()
+                queue.popleft()[1].result()
         finally:
             if pool is not None:
                 pool.shutdown(wait=True)
+
+    def _grow_library(self, units: list[Unit], stop: int, state: RunState) -> None:
+        """Offer the template library the grasps of every finished unit of ``units[:stop]``
+        it has not seen, in order (files are the ground truth, as on resume)."""
+        for u in units[len(self.library.units):max(stop, 0)]:
+            with self._lock:
+                done = u.key in state.done
+            if done:
+                arrays = ds.load_unit(ds.inside(self.out, u.relpath))
+                with self._lock:  # the validation thread writes the manifest, which reads it
+                    self.library.add_unit(u.key, arrays)
+            else:
+                self.library.units.append(u.key)  # failed: never offered later either
 
     def _bar(self, total, done):
         if not self.progress:
@@ -357,6 +386,7 @@ class Pipeline:
             seed = ds.unit_seed(self.cfg.run.seed, u.obj.content_hash, u.size)
             scaled = u.obj.asset.scaled(u.size)
             cands = self.initialise(scaled, seed)
+            slot_info = self.library.slot_info(cands.slot)
             res, errors = self.refine(scaled, cands)
         except PipelineError:
             raise
@@ -366,14 +396,14 @@ class Pipeline:
             self._fail_unit(u, f"{type(exc).__name__}: {exc}", objects, units, state, files)
             return None
         log.debug("%s size %s: init + refine %.1f s", u.obj.name, u.size, time.time() - t0)
-        return seed, scaled, cands, res, errors, time.time() - t0
+        return seed, scaled, cands, res, errors, slot_info, time.time() - t0
 
     def _cpu_stage(self, u: Unit, gpu, objects, units, state, files, bar, counters):
-        seed, scaled, cands, res, errors, t_gpu = gpu
+        seed, scaled, cands, res, errors, slot_info, t_gpu = gpu
         t0 = time.time()
         try:
             v = self.validate(scaled, res, errors)
-            arrays = self.unit_arrays(u, seed, scaled, cands, res, errors, v)
+            arrays = self.unit_arrays(u, seed, scaled, cands, res, errors, v, slot_info)
             path = ds.inside(self.out, u.relpath)
             ds.save_npz_atomic(path, arrays, hook=lambda _: kill_point("unit_tmp_written"))
         except Exception as exc:  # noqa: BLE001

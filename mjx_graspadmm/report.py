@@ -38,9 +38,10 @@ def _object_entry(o, units, state) -> dict:
 
 
 def manifest(cfg: Config, hand, templates, profile: str, backend: str, devices: int,
-             objects, units, state, files: dict) -> dict:
+             objects, units, state, files: dict, library: dict | None = None) -> dict:
     """The manifest of a run: ``objects`` (``run_state.ObjectEntry``), ``units``
-    (``run_state.Unit``), ``state`` (``run_state.RunState``), ``files``: extra files written."""
+    (``run_state.Unit``), ``state`` (``run_state.RunState``), ``files``: extra files written,
+    ``library``: the template library per type (``TemplateLibrary.summary``)."""
     fp, rel = config_fingerprint(cfg)
     return {
         "format": ds.FORMAT, "versions": versions(), "seed": cfg.run.seed,
@@ -54,6 +55,7 @@ def manifest(cfg: Config, hand, templates, profile: str, backend: str, devices: 
                  "groups": {g: list(b) for g, b in hand.groups.items()}},
         "templates": list(templates.names),
         "template_categories": dict(zip(templates.names, templates.categories)),
+        "template_library": library or {},
         "qpos_layout": "[x, y, z, qw, qx, qy, qz, joints in hand.joint_names order]; "
                        "object frame = world (object at the origin, identity pose)",
         "objects": [_object_entry(o, units, state) for o in objects],

@@ -54,6 +54,26 @@ def effective_config(cfg: Config, backend: str, objects_given: bool = False) -> 
     return cfg, "full (config as given)"
 
 
+def resolve_templates(cfg: Config, hand) -> Config:
+    """``cfg`` with ``run.templates`` "auto" replaced by the hand spec's default templates, so
+    the saved config and the resume fingerprint name what ran."""
+    if cfg.run.templates.strip() != "auto":
+        return cfg
+    return dataclasses.replace(cfg, run=dataclasses.replace(
+        cfg.run, templates=hand.default_templates))
+
+
+def resolve_selection(cfg: Config, categories) -> Config:
+    """``cfg`` with ``init.selection`` "auto" resolved for the run's template ``categories``:
+    per_template when any is a taxonomy category (a type-aware run gives every grasp type its
+    share of the attempts, as Dexonomy initialises each template on its own), else pooled."""
+    if cfg.init.selection != "auto":
+        return cfg
+    typed = any(c != "fingertip" for c in categories)
+    return dataclasses.replace(cfg, init=dataclasses.replace(
+        cfg.init, selection="per_template" if typed else "pooled"))
+
+
 def check_run_config(cfg: Config) -> None:
     """Range checks of the ``run`` section (ConfigError names the key)."""
     r = cfg.run

@@ -9,7 +9,9 @@ Every array has the attempt axis first (n = ``init.attempts``). Keys:
 - poses (qpos layout ``[x, y, z, qw, qx, qy, qz, joints]``, object frame): ``grasp_qpos``
   (n, 7+J), ``init_qpos`` (n, 7+J), ``squeeze_qpos`` (n, 7+J), ``pregrasp_qpos`` (n, W, 7+J)
   with ``pregrasp_count`` (n,) valid waypoints;
-- contacts: ``template``/``template_name``/``template_category`` (n,), ``contact_body``, ``contact_mask`` (n, m),
+- contacts: ``template``/``template_name``/``template_category`` (n,), ``template_generation``
+  (n,) (0: the grasp type's own template, g: one bootstrapped g times), ``contact_body``,
+  ``contact_mask`` (n, m),
   ``contact_hand_points``, ``contact_hand_normals``, ``contact_object_points``,
   ``contact_object_normals`` (n, m, 3);
 - refinement: ``metric``, ``penetration``, ``gpu_pass``, ``refine_error``, ``gpu_cause``,
@@ -82,11 +84,13 @@ def store_verdict(v: dict, i: int, vd, root: np.ndarray, group_index: dict,
 
 
 def unit_arrays(cfg, config_hash: str, hand, templates, unit, seed: int, scaled, cands,
-                res: dict, errors: np.ndarray, v: dict) -> dict:
+                res: dict, errors: np.ndarray, v: dict, slot_info: dict) -> dict:
     """Every array of one object-size file (the keys above): the run's config and its
     fingerprint (``run_config.config_fingerprint``), ``unit`` (a ``run_state.Unit``), its
     ``seed``, the scaled object, the initial candidates (numpy), the refinement result
-    (``stages.result_to_numpy``), refine-error mask and verdicts."""
+    (``stages.result_to_numpy``), refine-error mask, verdicts, and the candidates' template
+    slots' ``generation`` (n,) and link-frame ``hand_normals`` (n, m, 3)
+    (``TemplateLibrary.slot_info``)."""
     T = templates
     quat = res["root_quat"].astype(np.float64)
     nrm = np.linalg.norm(quat, axis=1, keepdims=True)
@@ -108,10 +112,11 @@ def unit_arrays(cfg, config_hash: str, hand, templates, unit, seed: int, scaled,
         "template": tmpl, "template_name": np.array(T.names)[tmpl],
         "template_categories": np.array(T.categories),
         "template_category": np.array(T.categories)[tmpl],
+        "template_generation": np.asarray(slot_info["generation"], np.int32),
         "contact_body": res["body_index"].astype(np.int32),
         "contact_mask": res["mask"].astype(bool),
         "contact_hand_points": res["hand_points"].astype(np.float32),
-        "contact_hand_normals": T.normals[tmpl].astype(np.float32),
+        "contact_hand_normals": np.asarray(slot_info["hand_normals"], np.float32),
         "contact_object_points": res["object_points"].astype(np.float32),
         "contact_object_normals": res["object_normals"].astype(np.float32),
         "metric": res["metric"].astype(np.float32),

@@ -90,6 +90,10 @@ admm.spring_update                 sometimes
 admm.annealing                     3
 admm.lambda_reset                  0
 admm.contact_distance              -1e-3
+templates.bootstrap                maybe
+templates.mode                     evolved
+templates.max_generations          -1
+templates.buffer                   0
 admm.baseline_normal_k             -500
 admm.baseline_tangential_k         -1
 admm.baseline_iterations           0

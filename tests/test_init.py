@@ -137,3 +137,35 @@ def test_selection_pool_keeps_the_lowest_residual_valid_hypotheses():
     assert len(set(sel.tolist())) == 16 and pool[sel].all()
     everything = init.selection_pool(jnp.asarray(valid), jnp.asarray(metric), loss, 0)
     np.testing.assert_array_equal(np.asarray(everything), valid)
+
+
+def test_per_template_pool_takes_each_templates_lowest_residuals():
+    """Per template, a pool of 20 over 4 templates is the 5 valid hypotheses of lowest residual
+    of each template (all of a template's valid ones when it has fewer), not the 20 lowest
+    overall, which here would all be template 0's."""
+    rng = np.random.default_rng(2)
+    H = 200
+    template = np.repeat(np.arange(4), [140, 40, 17, 3])
+    valid = rng.random(H) < 0.6
+    metric = np.where(template == 0, 0.0, 1.0) + rng.random(H).astype(np.float32)
+    loss = jnp.asarray(rng.random(H), jnp.float32)
+    pool = np.asarray(init.selection_pool(jnp.asarray(valid), jnp.asarray(metric, jnp.float32),
+                                          loss, 20, jnp.asarray(template), 4))
+    for t in range(4):
+        ok = np.flatnonzero(valid & (template == t))
+        want = ok[np.argsort(metric[ok])[:5]]
+        assert set(np.flatnonzero(pool & (template == t))) == set(want.tolist()), t
+    assert pool.sum() == sum(min(5, int((valid & (template == t)).sum())) for t in range(4))
+
+
+def test_balanced_placement_gives_every_template_its_hypotheses(setup):
+    """Per-template placement: hypothesis i uses template i mod T, so each of T templates gets
+    exactly H / T hypotheses (Dexonomy initialises every template with its own)."""
+    _, _, frames, objs = setup
+    obj = objs["builtin_box"]
+    sp, sn = init.sample_surface(obj.vertices, obj.faces, 64, 0)
+    T = frames.fill.shape[0]
+    _, _, t_idx, slot = init.place(frames, sp, sn, jax.random.PRNGKey(3), 8, 64 * T,
+                                   balanced=True)
+    assert np.bincount(np.asarray(t_idx), minlength=T).tolist() == [64] * T
+    np.testing.assert_array_equal(np.asarray(slot), np.asarray(t_idx))

@@ -23,9 +23,11 @@ from mjx_graspadmm.config import load_config
 from tests.conftest import REPO_ROOT
 
 # 2 objects x 2 sizes x 8 attempts, short alignment: one small compile shared by every test.
+# Without template bootstrapping every object-size is independent of the others, which the
+# order and multi-process tests check (tests/test_template_library.py runs it on).
 TINY = ["init.hypotheses=64", "init.attempts=8", "init.surface_points=32", "init.align_steps=10",
         "objects.sizes=[0.08, 0.12]", "run.scale=full", "run.progress=false",
-        "validate.workers=2", "admm.batch_size=8"]
+        "validate.workers=2", "admm.batch_size=8", "templates.bootstrap=false"]
 OBJECTS = ("box", "sphere")
 
 

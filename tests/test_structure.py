@@ -123,7 +123,7 @@ LAYERS = (("config", "config_rules", "fileio"),
           ("init",),
           ("mjx_pieces", "hand_model", "gpu_filter", "admm", "methods"),
           ("validate", "disturbance", "validate_pool"),
-          ("dataset", "schema", "metrics", "distributed"),
+          ("dataset", "schema", "metrics", "distributed", "template_library"),
           ("run_config", "stages", "run_state", "report", "pipeline"),
           ("peer_frames",),
           ("merge", "export", "grasp_io", "render", "run"))

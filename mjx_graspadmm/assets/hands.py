@@ -3,7 +3,8 @@
 A hand spec names the root body (which gets a free joint in every scene), the actuated joints in
 qpos order, body groups (fingers and palm; templates require groups to touch), and contact
 candidates: named points with outward normals in their body's frame. An optional ``actuation``
-section says how the real hand drives its joints in the evaluation scene (:class:`Actuation`).
+section says how the real hand drives its joints in the evaluation scene (:class:`Actuation`);
+an optional ``templates`` entry names the hand's default templates (``run.templates=auto``).
 Any MJCF + spec pair works,
 no code changes; :func:`load_hand` rejects a spec that does not match its MJCF with a
 :class:`HandError` naming the file and the bad entry.
@@ -73,6 +74,8 @@ class HandAsset:
       candidate_points: (C, 3) points in their body frame (m).
       candidate_normals: (C, 3) unit outward normals in their body frame.
       actuation: how the evaluation scene drives the joints.
+      default_templates: the ``run.templates`` that ``auto`` stands for (spec key
+        ``templates``: name prefixes of the hand's built-in templates, "" = all of them).
     """
 
     name: str
@@ -88,6 +91,7 @@ class HandAsset:
     candidate_points: np.ndarray
     candidate_normals: np.ndarray
     actuation: Actuation = PER_JOINT
+    default_templates: str = ""
 
     @property
     def num_joints(self) -> int:
@@ -138,7 +142,7 @@ def resolve_hand(hand: str) -> tuple[Path, Path]:
 
 # The keys a hand spec may have (any other is a typo, reported before anything is loaded).
 SPEC_KEYS = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
-             "point_tolerance", "actuation"}
+             "point_tolerance", "actuation", "templates"}
 ACTUATION_KEYS = {"couplings", "forcerange", "ctrl_limited"}
 
 
@@ -306,7 +310,15 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
         body_names=tuple(hand_bodies), groups=groups, candidate_names=tuple(names),
         candidate_bodies=tuple(bodies), candidate_points=np.array(points),
         candidate_normals=np.array(normals),
-        actuation=_actuation(raw.get("actuation"), joints, where))
+        actuation=_actuation(raw.get("actuation"), joints, where),
+        default_templates=_default_templates(raw.get("templates", ""), where))
+
+
+def _default_templates(raw, where: str) -> str:
+    if not isinstance(raw, str):
+        raise HandError(f"{where}: templates must be a string of comma-separated template "
+                        f"name prefixes (\"\" = all), got {raw!r}")
+    return raw
 
 
 @functools.lru_cache(maxsize=8)

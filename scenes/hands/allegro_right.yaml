@@ -4,6 +4,9 @@
 name: allegro_right
 mjcf: allegro_right.xml          # relative to this file
 root_body: palm
+# The templates run.templates=auto runs (name prefixes): the paper's type-unaware setting,
+# Dexonomy's Allegro fingertip templates being 4-fingertip grasps.
+templates: fingertip_4
 # All actuated joints, in qpos order (must match the MJCF exactly).
 joints: [ffj0, ffj1, ffj2, ffj3, mfj0, mfj1, mfj2, mfj3, rfj0, rfj1, rfj2, rfj3, thj0, thj1, thj2, thj3]
 # Body groups: the fingers and the palm. Templates name these as required groups.

@@ -10,6 +10,8 @@
 name: shadow_right
 mjcf: shadow_right.xml           # relative to this file
 root_body: rh_palm
+# The templates run.templates=auto runs: every built-in type (type-aware, the paper's Table III).
+templates: ""
 # All joints, in qpos order (must match the MJCF exactly): J1 and J2 of each finger are both
 # joints; the actuation section below couples them. Same order as BODex / DexGraspBench's
 # 22 finger joints.
