@@ -151,10 +151,14 @@ def _contacts(lib: TemplateLibrary, arrays, take: np.ndarray, mode: str) -> dict
     if mode == "orig":
         return {"body_index": body, "points": pts, "normals": nrm, "mask": mask}
     real = _real_contacts(lib, arrays, take)
-    if mode == "real":
-        out = {"body_index": np.zeros_like(body), "points": np.zeros_like(pts),
-               "normals": np.zeros_like(nrm), "mask": np.zeros_like(mask)}
+    if mode == "real":  # a grasp without contacts in the probe keeps its parent's
+        out = {"body_index": body.copy(), "points": pts.copy(), "normals": nrm.copy(),
+               "mask": mask.copy()}
         for j, (rb, rp, rn, depth) in enumerate(real):
+            if not len(rb):
+                continue
+            for f in out:  # padded contacts are zero, as in a stacked TemplateSet
+                out[f][j] = 0
             order = np.argsort(depth, kind="stable")[:m]
             k = len(order)
             out["body_index"][j, :k], out["points"][j, :k] = rb[order], rp[order]

@@ -183,5 +183,10 @@ def test_hybrid_moves_each_template_contact_onto_a_near_real_contact_of_its_link
     k = min(4, m)
     assert got["mask"][0].sum() == k
     np.testing.assert_allclose(got["points"][0, 0], p + [0.05, 0, 0], atol=1e-7)  # deepest
+    assert not got["points"][0][~got["mask"][0]].any()            # padded contacts are zero
     orig = template_library._contacts(pipe.library, u, take, "orig")
     np.testing.assert_array_equal(orig["points"][0], u["contact_hand_points"][i])
+    none = [(np.zeros(0, np.int32), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))]
+    monkeypatch.setattr(template_library, "_real_contacts", lambda lib, a, take: none)
+    kept = template_library._contacts(pipe.library, u, take, "real")  # no contact: the parent's
+    np.testing.assert_array_equal(kept["points"][0], u["contact_hand_points"][i])
