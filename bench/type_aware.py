@@ -21,7 +21,6 @@ paper's.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections import defaultdict
@@ -65,11 +64,8 @@ def parse_args(argv=None):
 
 def type_count(args) -> int:
     from mjx_graspadmm.assets.hands import load_hand
-    from mjx_graspadmm.assets.templates import load_templates
-    hand = load_hand(args.hand)
-    t = args.templates.strip()
-    return len(load_templates(hand, folder=t) if t and Path(t).is_dir() else
-               load_templates(hand, names=[s for s in t.split(",") if s] or None))
+    from mjx_graspadmm.assets.templates import run_templates
+    return len(run_templates(load_hand(args.hand), args.templates))
 
 
 def configure(args) -> None:

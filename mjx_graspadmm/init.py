@@ -117,10 +117,7 @@ def template_frames(hand: HandAsset, templates: TemplateSet,
     nrm = np.zeros((T, m, 3))
     spheres = np.zeros((T, len(radius), 3))
     for i in range(T):
-        data.qpos[:] = 0
-        for j, name in enumerate(hand.joint_names):
-            data.qpos[model.jnt_qposadr[model.joint(name).id]] = templates.joints[i, j]
-        mujoco.mj_kinematics(model, data)
+        hand.pose(model, data, templates.joints[i])
         R0, p0 = data.xmat[root].reshape(3, 3), data.xpos[root]
         for k in range(m):
             if not templates.mask[i, k]:

@@ -41,7 +41,6 @@ import threading
 import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -77,7 +76,7 @@ class Pipeline:
         import jax
 
         from mjx_graspadmm.assets.hands import load_hand, validation_hand
-        from mjx_graspadmm.assets.templates import load_templates, stack_templates
+        from mjx_graspadmm.assets.templates import run_templates, stack_templates
 
         from mjx_graspadmm import distributed
 
@@ -89,13 +88,8 @@ class Pipeline:
         self.hand = hand if hand is not None else load_hand(cfg.run.hand)
         validation_hand(self.hand, cfg.validate.hand_mjcf)  # a bad model stops here, not mid-run
         self.cfg = resolve_templates(self.cfg, self.hand)
-        t = self.cfg.run.templates.strip()
-        if t and Path(t).is_dir():
-            tmpl = load_templates(self.hand, folder=t)
-        else:
-            tmpl = load_templates(self.hand, names=[s.strip() for s in t.split(",") if s.strip()]
-                                  or None)
-        self.templates = stack_templates(tmpl, self.hand)
+        self.templates = stack_templates(run_templates(self.hand, self.cfg.run.templates),
+                                         self.hand)
         self.cfg = resolve_selection(self.cfg, self.templates.categories)
         self.library = template_library.TemplateLibrary(self.hand, self.templates, self.cfg)
         self.mesh = make_mesh(cfg.run.devices)
@@ -275,7 +269,8 @@ class Pipeline:
                  self.backend, self.mesh.size if self.mesh is not None else 1)
         objects = self.load_objects()
         units = [Unit(o, float(s)) for o in objects if o.ok for s in cfg.objects.sizes]
-        self.library = template_library.TemplateLibrary(self.hand, self.templates, cfg)
+        if self.library.units:  # grown by an earlier run(): start from the run's templates
+            self.library = template_library.TemplateLibrary(self.hand, self.templates, cfg)
         state = RunState(self.out, cfg.run.seed)
         self._reconcile(units, state)
         files = {}

@@ -295,9 +295,7 @@ def render_hand_pose(hand, joints, path: Path, points=(), px: int = 320, object_
 
     model = hand.model()
     data = mujoco.MjData(model)
-    for j, name in enumerate(hand.joint_names):
-        data.qpos[model.jnt_qposadr[model.joint(name).id]] = joints[j]
-    mujoco.mj_forward(model, data)
+    hand.pose(model, data, joints)
     geoms = [(g, HAND_RGBA) for g in range(model.ngeom) if is_collision_geom(model, g)]
     local = {g: _subdivided(*_geom_mesh(model, g), 0.01) for g, _ in geoms}
     light = _light(*view)

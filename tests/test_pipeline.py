@@ -78,9 +78,9 @@ def _units(run: Path) -> dict:
     return {p.relative_to(run).as_posix(): ds.load_unit(p) for p in ds.find_units(run)}
 
 
-def assert_same_dataset(a: Path, b: Path):
+def assert_same_dataset(a: Path, b: Path, units: int = 4):
     ua, ub = _units(a), _units(b)
-    assert sorted(ua) == sorted(ub) and len(ua) == 4
+    assert sorted(ua) == sorted(ub) and len(ua) == units
     for k in ua:
         assert sorted(ua[k]) == sorted(ub[k]), k
         for f in ua[k]:

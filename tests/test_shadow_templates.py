@@ -13,7 +13,7 @@ import pytest
 from mjx_graspadmm.assets.hands import load_hand
 from mjx_graspadmm.assets.templates import (FEIX_CATEGORIES, TEMPLATES_DIR, load_templates,
                                             stack_templates)
-from tests.test_templates import _contact_world
+from tests.test_templates import _contact_world, worst_self_contact
 
 # Every contact normal of a template points within this angle of the centre fitted to its
 # contacts (a sphere's centre, or a cylinder's axis). The designs' worst is 25.5° (5_Light_Tool:
@@ -118,9 +118,7 @@ def test_shadow_template_poses_free_of_self_penetration(hand, templates):
     model.geom_margin[:] = 0.0
     data = mujoco.MjData(model)
     for t in templates:
-        data.qpos[:] = t.joints
-        mujoco.mj_forward(model, data)
-        worst = min([data.contact[i].dist for i in range(data.ncon)], default=0.0)
+        worst = worst_self_contact(model, data, t.joints)
         assert worst > -MAX_SELF_PENETRATION, (t.name, worst)
 
 

@@ -122,24 +122,14 @@ def test_overlap_and_lost_files_give_the_same_dataset(boot_run, tmp_path):
     out, _ = boot_run
     serial = tmp_path / "serial"
     boot_pipeline(serial, ["run.overlap=false"]).run()
-    _same_units(out, serial)
+    assert_same_dataset(out, serial, units=6)
     resumed = tmp_path / "resumed"
     pipe = boot_pipeline(resumed)
     pipe.run()
     for u in _unit_list(pipe)[-2:]:
         ds.inside(resumed, u.relpath).unlink()
     boot_pipeline(resumed).run()
-    _same_units(out, resumed)
-
-
-def _same_units(a, b):
-    ua = {p.relative_to(a).as_posix(): ds.load_unit(p) for p in ds.find_units(a)}
-    ub = {p.relative_to(b).as_posix(): ds.load_unit(p) for p in ds.find_units(b)}
-    assert sorted(ua) == sorted(ub) and len(ua) == 6
-    for k in ua:
-        for f in ua[k]:
-            if isinstance(ua[k][f], np.ndarray) and f != "config_hash":
-                np.testing.assert_array_equal(ua[k][f], ub[k][f], err_msg=f"{k}:{f}")
+    assert_same_dataset(out, resumed, units=6)
 
 
 def test_placement_draws_only_filled_slots_of_the_drawn_type(boot_run):

@@ -17,6 +17,14 @@ def hand():
     return load_hand("allegro_right")
 
 
+def worst_self_contact(model, data, joints) -> float:
+    """Smallest contact distance (m; negative = penetration, 0 when none) of the hand at
+    ``joints`` (``model`` with its geom margins as the caller set them)."""
+    data.qpos[:] = joints
+    mujoco.mj_forward(model, data)
+    return min([data.contact[i].dist for i in range(data.ncon)], default=0.0)
+
+
 def _contact_world(hand, model, data, t):
     data.qpos[:] = t.joints
     mujoco.mj_kinematics(model, data)
@@ -39,9 +47,7 @@ def test_builtin_allegro_templates(hand):
     data = mujoco.MjData(model)
     for t in ts:
         # Every template pose is free of hand self-penetration.
-        data.qpos[:] = t.joints
-        mujoco.mj_forward(model, data)
-        assert all(data.contact[i].dist > -1e-4 for i in range(data.ncon)), t.name
+        assert worst_self_contact(model, data, t.joints) > -1e-4, t.name
     for t in ts:
         if not t.name.startswith("fingertip"):
             continue

@@ -121,6 +121,14 @@ class HandAsset:
         """The hand alone (fixed base) compiled from its MJCF."""
         return mujoco.MjModel.from_xml_path(str(self.mjcf_path))
 
+    def pose(self, model: mujoco.MjModel, data: mujoco.MjData, joints) -> None:
+        """Forward kinematics of :meth:`model` at ``joints`` (spec order; the root body at its
+        MJCF pose): body and geom poses in ``data``."""
+        data.qpos[:] = 0
+        for j, name in enumerate(self.joint_names):
+            data.qpos[model.jnt_qposadr[model.joint(name).id]] = joints[j]
+        mujoco.mj_kinematics(model, data)
+
 
 def builtin_hands() -> list[str]:
     return sorted(p.stem for p in HANDS_DIR.glob("*.yaml"))

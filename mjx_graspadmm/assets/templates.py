@@ -235,6 +235,16 @@ def load_templates(hand: HandAsset, folder: str | Path | None = None,
     return out
 
 
+def run_templates(hand: HandAsset, spec: str) -> list[Template]:
+    """The templates a ``run.templates`` value names (after "auto" is resolved): a folder
+    (:func:`load_templates`), else comma-separated name prefixes of the hand's built-in
+    templates ("" = all of them)."""
+    t = spec.strip()
+    if t and Path(t).is_dir():
+        return load_templates(hand, folder=t)
+    return load_templates(hand, names=[s.strip() for s in t.split(",") if s.strip()] or None)
+
+
 def stack_templates(templates: Sequence[Template], hand: HandAsset,
                     max_contacts: int | None = None) -> TemplateSet:
     """Pad and stack templates into a :class:`TemplateSet` (numpy arrays)."""
@@ -323,14 +333,6 @@ def _read_keypoints(kp_path: Path) -> dict[str, np.ndarray]:
     return keypoints
 
 
-def _pose_hand(model: mujoco.MjModel, data: mujoco.MjData, hand: HandAsset, q: np.ndarray):
-    """Forward kinematics of the hand MJCF at joint pose ``q`` (root body at its MJCF pose)."""
-    data.qpos[:] = 0
-    for j, name in enumerate(hand.joint_names):
-        data.qpos[model.jnt_qposadr[model.joint(name).id]] = q[j]
-    mujoco.mj_kinematics(model, data)
-
-
 def _dexonomy_contacts(contact: Mapping, hand, model, data, keypoints, body_map, kp_path,
                        source) -> list[dict]:
     """Project-format contacts (body frame, snapped onto the body) of one posed annotation."""
@@ -396,7 +398,7 @@ def load_dexonomy_templates(folder: str | Path, hand: HandAsset,
         if q.shape != (hand.num_joints,):
             _fail(source, "qpos", f"expected {hand.num_joints} values, got {q.shape}")
         q = np.clip(q, hand.joint_ranges[:, 0], hand.joint_ranges[:, 1])
-        _pose_hand(model, data, hand, q)
+        hand.pose(model, data, q)
         contacts = _dexonomy_contacts(raw["contact"], hand, model, data, keypoints, body_map,
                                       kp_path, source)
         groups = _groups_touched(hand, [c["body"] for c in contacts])
