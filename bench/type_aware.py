@@ -48,9 +48,11 @@ def parse_args(argv=None):
     ap.set_defaults(attempts=16)
     ap.add_argument("--hypotheses", type=int, default=1024,
                     help="initial hypotheses per type (Dexonomy: 1,024 points x 8 rotations)")
-    ap.add_argument("--sizes", default="0.1",
-                    help="object sizes (m), comma-separated: one by default, as 19 types x 16 "
-                         "attempts already make 304 attempts per object-size and method")
+    ap.add_argument("--sizes", default="",
+                    help="object sizes (m), comma-separated; default one, the hand spec's "
+                         "demo_size (Shadow 0.06: its types were designed around 1-10 cm "
+                         "objects), as 19 types x 16 attempts already make 304 attempts per "
+                         "object-size and method")
     ap.add_argument("--hand", default="shadow_right")
     ap.add_argument("--templates", default="",
                     help="run.templates (default: every built-in type of the hand)")
@@ -71,6 +73,9 @@ def type_count(args) -> int:
 def configure(args) -> None:
     """Turn the per-type attempts into the quality bench's config overrides."""
     types = type_count(args)
+    if not args.sizes:
+        from mjx_graspadmm.assets.hands import load_hand
+        args.sizes = str(load_hand(args.hand).demo_size)
     args.set = [f"run.hand={args.hand}", f"run.templates={args.templates}",
                 "init.selection=per_template", "templates.bootstrap=false",
                 f"init.hypotheses={args.hypotheses}", f"objects.sizes=[{args.sizes}]",

@@ -84,8 +84,9 @@ class Pipeline:
         check_run_config(cfg)
         self.requested_cfg = cfg
         self.backend = jax.default_backend()
-        self.cfg, self.profile = effective_config(cfg, self.backend, objects is not None)
         self.hand = hand if hand is not None else load_hand(cfg.run.hand)
+        self.cfg, self.profile = effective_config(cfg, self.backend, objects is not None,
+                                                  self.hand.demo_size)
         validation_hand(self.hand, cfg.validate.hand_mjcf)  # a bad model stops here, not mid-run
         self.cfg = resolve_templates(self.cfg, self.hand)
         self.templates = stack_templates(run_templates(self.hand, self.cfg.run.templates),

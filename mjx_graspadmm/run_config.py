@@ -13,7 +13,8 @@ import numpy as np
 from mjx_graspadmm.config import Config, ConfigError, to_dict
 
 # run.scale=auto on a CPU-only machine with the built-in objects: a demo that finishes in a few
-# minutes on 2 cores. Everything else (user objects, or any GPU) runs the config as given.
+# minutes on 2 cores. Everything else (user objects, or any GPU) runs the config as given. The
+# object size is the hand spec's ``demo_size`` (default 0.1, the middle of the paper's sizes).
 DEMO_PROFILE = {
     "objects": {"sizes": (0.1,)},
     "init": {"hypotheses": 1024, "surface_points": 256, "attempts": 32},
@@ -44,13 +45,18 @@ def apply_profile(cfg: Config, profile: dict) -> Config:
         sec: dataclasses.replace(getattr(cfg, sec), **vals) for sec, vals in profile.items()})
 
 
-def effective_config(cfg: Config, backend: str, objects_given: bool = False) -> tuple[Config, str]:
-    """(config to run, profile note). See ``run.scale`` and :data:`DEMO_PROFILE`."""
+def effective_config(cfg: Config, backend: str, objects_given: bool = False,
+                     demo_size: float | None = None) -> tuple[Config, str]:
+    """(config to run, profile note). See ``run.scale`` and :data:`DEMO_PROFILE`;
+    ``demo_size``: the hand's demo object size (its spec's ``demo_size``), default 0.1."""
     if cfg.run.scale == "auto" and cfg.run.objects == "builtin" and not objects_given \
             and backend == "cpu":
-        return apply_profile(cfg, DEMO_PROFILE), (
+        profile = dict(DEMO_PROFILE)
+        if demo_size is not None:
+            profile["objects"] = {"sizes": (float(demo_size),)}
+        return apply_profile(cfg, profile), (
             "demo (run.scale=auto, built-in objects, CPU only): " + json.dumps(
-                {f"{s}.{k}": v for s, d in DEMO_PROFILE.items() for k, v in d.items()}))
+                {f"{s}.{k}": v for s, d in profile.items() for k, v in d.items()}))
     return cfg, "full (config as given)"
 
 

@@ -114,6 +114,26 @@ def test_spec_errors_name_the_problem(tmp_path, shared_data):
         load_hand(spec=write(mjcf=str(tmp_path / "nope.xml")))
     with pytest.raises(HandError, match="not a built-in hand"):
         load_hand("shadow_left_missing")
+    for bad_size in (0, -0.1, "small", float("nan")):
+        with pytest.raises(HandError, match="demo_size must be a positive number"):
+            load_hand(spec=write(demo_size=bad_size))
+
+
+def test_demo_profile_runs_at_the_hands_demo_size():
+    """``run.scale=auto`` on a CPU with the built-in objects runs the hand spec's
+    ``demo_size``: 0.1 for the Allegro (the paper's middle size), 0.06 for the Shadow hand,
+    whose taxonomy types were designed around 1-10 cm objects; other runs keep their sizes."""
+    from mjx_graspadmm.config import Config
+    from mjx_graspadmm.run_config import effective_config
+
+    assert load_hand("allegro_right").demo_size == 0.1
+    shadow = load_hand("shadow_right").demo_size
+    assert shadow == 0.06
+    cfg, note = effective_config(Config(), "cpu", demo_size=shadow)
+    assert cfg.objects.sizes == (0.06,) and '"objects.sizes": [0.06]' in note
+    assert effective_config(Config(), "cpu")[0].objects.sizes == (0.1,)
+    assert effective_config(Config(), "gpu", demo_size=shadow)[0].objects.sizes == \
+        Config().objects.sizes
 
 
 def test_builtin_hand_copied_elsewhere_still_loads(tmp_path):

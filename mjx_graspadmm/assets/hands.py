@@ -28,6 +28,8 @@ HANDS_DIR = SCENES_DIR / "hands"
 
 # Candidate points farther than this from their body's collision geometry are rejected.
 DEFAULT_POINT_TOLERANCE = 2e-3
+# The CPU demo's object size when the spec names none: the middle of the paper's six sizes.
+DEFAULT_DEMO_SIZE = 0.1
 
 
 class HandError(ValueError):
@@ -76,6 +78,9 @@ class HandAsset:
       actuation: how the evaluation scene drives the joints.
       default_templates: the ``run.templates`` that ``auto`` stands for (spec key
         ``templates``: name prefixes of the hand's built-in templates, "" = all of them).
+      demo_size: the object size (m, bounding-box half-diagonal) of the CPU demo profile
+        (``run.scale=auto``; spec key ``demo_size``, default 0.1): a size the hand's default
+        templates were designed for.
     """
 
     name: str
@@ -92,6 +97,7 @@ class HandAsset:
     candidate_normals: np.ndarray
     actuation: Actuation = PER_JOINT
     default_templates: str = ""
+    demo_size: float = DEFAULT_DEMO_SIZE
 
     @property
     def num_joints(self) -> int:
@@ -150,7 +156,7 @@ def resolve_hand(hand: str) -> tuple[Path, Path]:
 
 # The keys a hand spec may have (any other is a typo, reported before anything is loaded).
 SPEC_KEYS = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
-             "point_tolerance", "actuation", "templates"}
+             "point_tolerance", "actuation", "templates", "demo_size"}
 ACTUATION_KEYS = {"couplings", "forcerange", "ctrl_limited"}
 
 
@@ -319,7 +325,8 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
         candidate_bodies=tuple(bodies), candidate_points=np.array(points),
         candidate_normals=np.array(normals),
         actuation=_actuation(raw.get("actuation"), joints, where),
-        default_templates=_default_templates(raw.get("templates", ""), where))
+        default_templates=_default_templates(raw.get("templates", ""), where),
+        demo_size=_demo_size(raw.get("demo_size", DEFAULT_DEMO_SIZE), where))
 
 
 def _default_templates(raw, where: str) -> str:
@@ -327,6 +334,13 @@ def _default_templates(raw, where: str) -> str:
         raise HandError(f"{where}: templates must be a string of comma-separated template "
                         f"name prefixes (\"\" = all), got {raw!r}")
     return raw
+
+
+def _demo_size(raw, where: str) -> float:
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not 0 < raw < np.inf:
+        raise HandError(f"{where}: demo_size must be a positive number of metres (the CPU "
+                        f"demo's object size), got {raw!r}")
+    return float(raw)
 
 
 @functools.lru_cache(maxsize=8)

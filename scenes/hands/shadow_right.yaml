@@ -12,6 +12,11 @@ mjcf: shadow_right.xml           # relative to this file
 root_body: rh_palm
 # The templates run.templates=auto runs: every built-in type (type-aware, the paper's Table III).
 templates: ""
+# The CPU demo's object size (run.scale=auto; bounding-box half-diagonal, m). The types were
+# designed around 1-10 cm objects; at 0.06 (BODex's smallest DexGraspNet scale) the built-in
+# objects are 5-9 cm across, at 0.1 they are 9-15 cm and no power or intermediate type fits
+# (their initialisations penetrate them by 10-45 mm).
+demo_size: 0.06
 # All joints, in qpos order (must match the MJCF exactly): J1 and J2 of each finger are both
 # joints; the actuation section below couples them. Same order as BODex / DexGraspBench's
 # 22 finger joints.
