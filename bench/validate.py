@@ -2,21 +2,32 @@
 
     python bench/validate.py [--data ../shared/data] [--workers 0] [--limit 400]
                              [--sweep 1 2 4 8 16]
+    python bench/validate.py --survivors RUN_DIR [RUN_DIR ...] [--sweep 1 2 4 8 16]
 
 Judges the 400 BODex Shadow grasps (Menagerie Shadow hand without wrist joints, DexGraspNet
 objects) with the six-disturbance test and writes ``bench/results/validate.json`` (merged with an
-existing file): ``reference.bodex_shadow_gsr`` (%), ``cpu<N>.validations_per_s`` (N = cores),
+existing file): ``reference.bodex_shadow_gsr`` (%), ``cpu<N>.bodex.validations_per_s`` (N = cores),
 plus per-object GSR and the stage counts, and the grasp-by-grasp comparison with DexGraspBench's
 own verdicts on the same 400 grasps (``reference_grasps/bodex_shadow_dexgraspbench_verdicts.csv``):
 ``reference.agreement`` (%), ``reference.ours_only`` (pass ours, fail theirs),
 ``reference.peer_only`` and ``reference.peer_gsr``. ``--disagreements CSV`` lists the grasps that
 differ with both sides' object motion.
 
-Where the time goes (``<tag>.profile.*``, tag ``cpu<N>``): ``steps_per_validation`` (mj_step
+``--survivors``: the GPU filter's survivors of finished runs instead (every attempt of every
+object-size file with ``gpu_pass``, its object rebuilt from the file's pieces, its template's
+required fingers from the run's ``config.yaml``), as the pipeline validates them: one Validator
+per object-size built before the clock starts (the pipeline builds it while the GPU refines),
+one warm-up pass, then timed passes at each ``--sweep`` worker count. Writes
+``<tag>.validations_per_s`` and ``<tag>.parallel_efficiency`` (at the most workers),
+``<tag>.survivors.*`` (the sweep, the profile, the count) and ``<tag>.survivors.same_verdicts``:
+the fraction of re-validated grasps whose stage equals the one in the file (the validation is
+deterministic, so 1.0 unless the code changed since the run).
+
+Where the time goes (``<tag>.bodex.profile.*``, tag ``cpu<N>``): ``steps_per_validation`` (mj_step
 calls per grasp), ``mean_step_us`` (simulation seconds / steps), and ``share.<stage>`` the
 fraction of the grasps' wall time in filters, qp, squeeze, pregrasp and disturbance.
 ``--sweep`` times the set again at each worker count (after one warm-up batch):
-``<tag>.sweep.<n>.validations_per_s`` and ``.parallel_efficiency`` (rate / (n x rate at 1)).
+``<tag>.bodex.sweep.<n>.validations_per_s`` and ``.parallel_efficiency`` (rate / (n x rate at 1)).
 """
 
 from __future__ import annotations
@@ -56,7 +67,11 @@ def main(argv=None) -> dict:
                     help="time the sweep on about N grasps spread over the set (0 = all)")
     ap.add_argument("--disagreements", default="", metavar="CSV",
                     help="write the grasps whose verdict differs from DexGraspBench's")
+    ap.add_argument("--survivors", nargs="+", default=[], metavar="RUN_DIR",
+                    help="time the GPU survivors of these finished runs instead")
     args = ap.parse_args(argv)
+    if args.survivors:
+        return main_survivors(args)
     data = Path(args.data)
     workers = default_workers(args.workers)
     tmp = tempfile.mkdtemp(prefix="bodex_shadow_")   # the rerooted hand MJCF lives here
@@ -73,8 +88,7 @@ def main(argv=None) -> dict:
     by_obj = {}
     for j in judged:
         by_obj.setdefault(j.record.obj_id, []).append(j.verdict.passed)
-    cores = os.cpu_count() or 1
-    tag = "cpu2" if cores <= 2 else f"cpu{cores}"
+    tag = cpu_tag()
     figures = {
         "reference.bodex_shadow_gsr": round(100.0 * float(passed.mean()), 2),
         "reference.bodex_shadow_grasps": int(len(judged)),
@@ -83,11 +97,12 @@ def main(argv=None) -> dict:
         "reference.bodex_shadow_stages": dict(Counter(
             f"{j.verdict.stage}{'' if j.verdict.direction is None else ':' + j.verdict.direction}"
             for j in judged)),
-        f"{tag}.validations_per_s": round(len(judged) / elapsed, 3),
-        f"{tag}.workers": workers,
+        f"{tag}.bodex.validations_per_s": round(len(judged) / elapsed, 3),
+        f"{tag}.bodex.workers": workers,
     }
-    figures.update({f"{tag}.profile.{k}": v for k, v in profile(judged).items()})
-    figures.update({f"{tag}.sweep.{k}": v for k, v in sweep(
+    figures.update({f"{tag}.bodex.profile.{k}": v for k, v in profile(
+        [j.verdict for j in judged]).items()})
+    figures.update({f"{tag}.bodex.sweep.{k}": v for k, v in sweep(
         hand, records[::max(1, len(records) // (args.sweep_limit or len(records)))], data,
         args.sweep).items()})
     shutil.rmtree(tmp, ignore_errors=True)
@@ -95,6 +110,87 @@ def main(argv=None) -> dict:
     if verdicts_csv.is_file():
         root = data / "reference_grasps/bodex_shadow"
         figures.update(compare_with_peer(judged, root, verdicts_csv, args.disagreements))
+    print(json.dumps(figures, indent=2))
+    print("wrote", write_results("validate", tag, figures, "cpu"))
+    return figures
+
+
+def cpu_tag() -> str:
+    cores = os.cpu_count() or 1
+    return "cpu2" if cores <= 2 else f"cpu{cores}"
+
+
+def load_survivors(run_dirs) -> list[tuple]:
+    """(Validator, Grasps, required groups per grasp, stages in the file) per object-size file
+    of the runs, for the attempts that passed the GPU filter."""
+    from mjx_graspadmm.assets.hands import validation_hand
+    from mjx_graspadmm.assets.templates import run_templates, stack_templates
+    from mjx_graspadmm.config import load_config
+    from mjx_graspadmm.validate import Grasps, Validator
+
+    units = []
+    for d in map(Path, run_dirs):
+        cfg = load_config(d / "config.yaml")
+        hand = load_hand(cfg.run.hand)
+        ts = stack_templates(run_templates(hand, cfg.run.templates), hand)
+        vhand = validation_hand(hand, cfg.validate.hand_mjcf)
+        for f in sorted((d / "grasps").glob("*/*.npz")):
+            z = np.load(f)
+            keep = np.flatnonzero(z["gpu_pass"])
+            if not len(keep):
+                continue
+            sizes = np.asarray(z["object_piece_sizes"])
+            pieces = np.split(np.asarray(z["object_piece_vertices"], np.float64),
+                              np.cumsum(sizes)[:-1])
+            q = np.asarray(z["grasp_qpos"], np.float64)[keep]
+            grasps = Grasps(q[:, :3], q[:, 3:7] / np.linalg.norm(q[:, 3:7], axis=1,
+                                                                   keepdims=True), q[:, 7:])
+            req = [[g for g, on in zip(ts.group_names, ts.required[t]) if on]
+                   for t in np.asarray(z["template"])[keep]]
+            val = Validator(vhand, pieces, np.asarray(z["object_center_of_mass"]), cfg)
+            units.append((val, grasps, req, np.asarray(z["stage"])[keep]))
+    return units
+
+
+def main_survivors(args) -> dict:
+    """Warm validations/s of the runs' GPU survivors at each worker count."""
+    units = load_survivors(args.survivors)
+    n = sum(len(g) for _, g, _, _ in units)
+    if not n:
+        raise SystemExit(f"no GPU survivors in {args.survivors}")
+    counts = args.sweep or [default_workers(args.workers)]
+
+    def judge_all(workers: int, limit: int | None = None):
+        out = []
+        for val, grasps, req, _ in units:
+            k = len(grasps) if limit is None else min(limit, len(grasps))
+            out += val.validate(grasps.subset(np.arange(k)), required_groups=req[:k],
+                                workers=workers)
+        return out
+
+    judge_all(max(counts), limit=2)   # warm-up: compiled filter QP, thread MjData, pools
+    tag, sweep_fig, verdicts = cpu_tag(), {}, None
+    for w in counts:
+        t0 = time.perf_counter()
+        verdicts = judge_all(w)
+        sweep_fig[f"{w}.validations_per_s"] = round(n / (time.perf_counter() - t0), 3)
+    base = sweep_fig.get("1.validations_per_s")
+    for w in counts:
+        if base:
+            sweep_fig[f"{w}.parallel_efficiency"] = round(
+                sweep_fig[f"{w}.validations_per_s"] / (w * base), 3)
+    stages = np.concatenate([s for *_, s in units])
+    same = float(np.mean([v.stage == str(s) for v, s in zip(verdicts, stages)]))
+    top = max(counts)
+    figures = {f"{tag}.validations_per_s": sweep_fig[f"{top}.validations_per_s"],
+               f"{tag}.workers": top, f"{tag}.survivors.grasps": n,
+               f"{tag}.survivors.object_sizes": len(units),
+               f"{tag}.survivors.passed": int(sum(v.passed for v in verdicts)),
+               f"{tag}.survivors.same_verdicts": round(same, 4)}
+    if f"{top}.parallel_efficiency" in sweep_fig:
+        figures[f"{tag}.parallel_efficiency"] = sweep_fig[f"{top}.parallel_efficiency"]
+    figures.update({f"{tag}.survivors.sweep.{k}": v for k, v in sweep_fig.items()})
+    figures.update({f"{tag}.survivors.profile.{k}": v for k, v in profile(verdicts).items()})
     print(json.dumps(figures, indent=2))
     print("wrote", write_results("validate", tag, figures, "cpu"))
     return figures
@@ -122,15 +218,15 @@ def sweep(hand, records, data: Path, counts) -> dict:
     return out
 
 
-def profile(judged) -> dict:
+def profile(verdicts) -> dict:
     """Steps per validation, mean mj_step time and the stages' shares of the wall time."""
     seconds = Counter()
-    for j in judged:
-        seconds.update(j.verdict.seconds)
-    steps = sum(j.verdict.sim_steps for j in judged)
+    for v in verdicts:
+        seconds.update(v.seconds)
+    steps = sum(v.sim_steps for v in verdicts)
     total = sum(seconds.values()) or 1.0
     sim = seconds["pregrasp"] + seconds["disturbance"] + seconds["squeeze"]
-    return {"steps_per_validation": round(steps / max(len(judged), 1), 1),
+    return {"steps_per_validation": round(steps / max(len(verdicts), 1), 1),
             "mean_step_us": round(1e6 * sim / max(steps, 1), 2),
             **{f"share.{k}": round(v / total, 4) for k, v in sorted(seconds.items())}}
 
