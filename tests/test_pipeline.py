@@ -369,3 +369,18 @@ def test_sharded_candidates_on_4_cpu_devices_equal_unsharded(tmp_path):
             np.testing.assert_allclose(np.asarray(four[part][k], float),
                                        np.asarray(one[part][k], float), rtol=0, atol=1e-6,
                                        err_msg=f"{part}.{k}")
+
+
+def test_bench_validate_survivors_reproduces_the_runs_verdicts(ref):
+    """``bench/validate.py --survivors`` rebuilds each object-size from its file (pieces, centre
+    of mass, required fingers from the run's config) and re-validates the GPU survivors: as many
+    grasps as the files' ``gpu_pass`` count, every stage equal to the file's (the validation is
+    deterministic)."""
+    from bench import validate as bench_validate
+
+    units = bench_validate.load_survivors([ref])
+    expected = sum(int(ds.load_unit(p)["gpu_pass"].sum()) for p in ds.find_units(ref))
+    assert sum(len(g) for _, g, _, _ in units) == expected > 0
+    for val, grasps, req, stages in units:
+        got = [v.stage for v in val.validate(grasps, required_groups=req, workers=1)]
+        assert got == [str(s) for s in stages]
