@@ -16,8 +16,7 @@ Per object-size:
    misalignment), approximate hand-object penetration (spheres covering the hand's collision
    geoms against the object's signed distance), QP metric (filter friction, loose threshold);
 5. farthest-point selection of ``attempts`` candidates among those passing; when too few pass,
-   rejected ones fill the remaining slots, as Dexonomy does, and are flagged ``valid = False``
-   (per_template: every template gets its share so, see :func:`select`).
+   rejected ones fill the remaining slots, as Dexonomy does, and are flagged ``valid = False``.
 
 Template contact points and the hand's covering spheres are fixed in the hand-root frame at the
 template pose, so they are computed once on the CPU (MuJoCo forward kinematics) and the whole
@@ -294,14 +293,12 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     size, 0.1 * rotation) among the valid ones from the lowest-loss valid one, then rejected
     hypotheses for any remaining slots.
 
-    With ``template`` (H,) given, the picks go round-robin over the templates (each pick from a
-    template with the fewest picks so far: the farthest of its valid hypotheses, or, when it has
-    none left, a rejected one), so every template gets ``count / T`` attempts
-    (+- 1), as Dexonomy, which initialises every template on its own and pads each with
-    rejected hypotheses, gives every object-template pair its attempts. Pooled, the
-    templates that align most easily take most of them (2-finger pinches took 83 % of the
-    attempts on the shared objects), yet sharing measured 8.8 GSR points lower on 4 shared
-    objects with the fingertip templates (``bench/RESULTS.md``), so pooled is their default."""
+    With ``template`` (H,) given, the valid picks go round-robin over the templates that still
+    have valid hypotheses (each pick from a template with the fewest picks so far, the farthest
+    among those), as Dexonomy, which initialises every template on its own, gives each template
+    its share of the attempts. Pooled, the templates that align most easily take most of them
+    (2-finger pinches took 83 % of the attempts on the shared objects), yet sharing measured
+    8.8 GSR points lower on 4 shared objects (``bench/RESULTS.md``), so pooled is the default."""
     H = R.shape[0]
     feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
     first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
@@ -313,21 +310,20 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
         mind, chosen_mask, last, taken = carry
         d = jnp.sum((feat - feat[last]) ** 2, axis=1)
         mind = jnp.minimum(mind, d)
-        left = ~chosen_mask
-        has_left = jnp.any(one_hot * left[:, None], axis=0)                  # (T,)
-        fewest = jnp.min(jnp.where(has_left, taken, jnp.iinfo(jnp.int32).max))
-        in_turn = left & (taken[tmpl] == fewest)       # the templates whose turn it is
-        open_ = in_turn & valid
-        score = jnp.where(open_, mind, -jnp.inf)
+        open_ = valid & ~chosen_mask
+        has_open = jnp.any(one_hot * open_[:, None], axis=0)                 # (T,)
+        fewest = jnp.min(jnp.where(has_open, taken, jnp.iinfo(jnp.int32).max))
+        eligible = open_ & (taken[tmpl] == fewest)
+        score = jnp.where(eligible, mind, -jnp.inf)
         # -1e30 swamps -loss in float32, so the rejected fill-ins come in hypothesis order
         # (random surface points), not by loss; kept: every measured figure was made so.
-        fallback = jnp.where(in_turn, -loss, -jnp.inf) - 1e30
+        fallback = jnp.where(~chosen_mask, -loss, -jnp.inf) - 1e30
         pick = jnp.argmax(jnp.where(jnp.any(open_), score, fallback))
-        taken = taken + one_hot[pick]                                 # (T,) picks so far
+        taken = taken + jnp.where(open_[pick], one_hot[pick], 0)   # (T,) valid picks so far
         return (mind, chosen_mask.at[pick].set(True), pick, taken), pick
 
     init_mask = jnp.zeros(H, bool).at[first].set(True)
-    taken0 = one_hot[first]
+    taken0 = jnp.where(valid[first], one_hot[first], 0)
     _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, taken0), None,
                             length=count - 1)
     return jnp.concatenate([first[None], picks])

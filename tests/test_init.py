@@ -97,12 +97,10 @@ def test_random_hand_poses_keep_distance_and_lose_alignment(setup):
 
 
 def test_per_template_selection_shares_attempts_round_robin():
-    """200 hypotheses of 4 templates (170 / 18 / 9 / 3), valid ones 78 / 8 / 5 / 1: pooled
-    farthest-point selection of 16 takes what the geometry gives, all valid; per template,
-    every template gets its share of 4 as far as it has hypotheses (5 / 4 / 4 / 3: the last has
-    only 3, its valid one and its 2 rejected ones, as Dexonomy pads each template's run with its
-    best rejected hypotheses), the others all valid, all distinct; a template with no valid
-    hypothesis at all still gets its share."""
+    """200 hypotheses of 4 templates, valid ones 78 / 8 / 5 / 1: pooled farthest-point
+    selection of 16 takes what the geometry gives; per template, each template with valid
+    hypotheses gets its share (5 / 5 / 5 / 1: the last has one valid hypothesis) and every pick
+    stays valid and distinct."""
     rng = np.random.default_rng(0)
     H = 200
     R = jnp.tile(jnp.eye(3), (H, 1, 1))
@@ -113,18 +111,8 @@ def test_per_template_selection_shares_attempts_round_robin():
     per_valid = [int(np.sum((np.asarray(template) == k) & np.asarray(valid))) for k in range(4)]
     assert per_valid == [78, 8, 5, 1]
     sel = np.asarray(init.select(R, trans, valid, loss, 1.0, 16, template, 4))
-    t, v = np.asarray(template), np.asarray(valid)
-    assert len(set(sel.tolist())) == 16
-    assert np.bincount(t, minlength=4).tolist() == [170, 18, 9, 3]
-    assert np.bincount(t[sel], minlength=4).tolist() == [5, 4, 4, 3]
-    assert v[sel[t[sel] != 3]].all() and v[sel[t[sel] == 3]].sum() == 1
-    # Template 2 has 5 valid hypotheses; with none valid it still gets its 4 (rejected) ones.
-    none2 = jnp.asarray(v & (t != 2))
-    sel = np.asarray(init.select(R, trans, none2, loss, 1.0, 16, template, 4))
-    assert len(set(sel.tolist())) == 16
-    assert np.bincount(t[sel], minlength=4).tolist() == [5, 4, 4, 3]
-    n2 = np.asarray(none2)
-    assert not n2[sel[t[sel] == 2]].any() and n2[sel[t[sel] != 2]].sum() == 16 - 4 - 2
+    assert len(set(sel.tolist())) == 16 and np.asarray(valid)[sel].all()
+    assert np.bincount(np.asarray(template)[sel], minlength=4).tolist() == [5, 5, 5, 1]
     pooled = np.asarray(init.select(R, trans, valid, loss, 1.0, 16))
     assert len(set(pooled.tolist())) == 16 and np.asarray(valid)[pooled].all()
 
