@@ -126,6 +126,7 @@ def load_survivors(run_dirs) -> list[tuple]:
     from mjx_graspadmm.assets.hands import validation_hand
     from mjx_graspadmm.assets.templates import run_templates, stack_templates
     from mjx_graspadmm.config import load_config
+    from mjx_graspadmm.dataset import unit_pieces
     from mjx_graspadmm.validate import Grasps, Validator
 
     units = []
@@ -139,14 +140,11 @@ def load_survivors(run_dirs) -> list[tuple]:
             keep = np.flatnonzero(z["gpu_pass"])
             if not len(keep):
                 continue
-            sizes = np.asarray(z["object_piece_sizes"])
-            pieces = np.split(np.asarray(z["object_piece_vertices"], np.float64),
-                              np.cumsum(sizes)[:-1])
+            pieces = unit_pieces(z)
             q = np.asarray(z["grasp_qpos"], np.float64)[keep]
             grasps = Grasps(q[:, :3], q[:, 3:7] / np.linalg.norm(q[:, 3:7], axis=1,
                                                                    keepdims=True), q[:, 7:])
-            req = [[g for g, on in zip(ts.group_names, ts.required[t]) if on]
-                   for t in np.asarray(z["template"])[keep]]
+            req = ts.required_names(np.asarray(z["template"])[keep])
             val = Validator(vhand, pieces, np.asarray(z["object_center_of_mass"]), cfg)
             units.append((val, grasps, req, np.asarray(z["stage"])[keep]))
     return units
@@ -168,17 +166,8 @@ def main_survivors(args) -> dict:
                                 workers=workers)
         return out
 
-    judge_all(max(counts), limit=2)   # warm-up: compiled filter QP, thread MjData, pools
-    tag, sweep_fig, verdicts = cpu_tag(), {}, None
-    for w in counts:
-        t0 = time.perf_counter()
-        verdicts = judge_all(w)
-        sweep_fig[f"{w}.validations_per_s"] = round(n / (time.perf_counter() - t0), 3)
-    base = sweep_fig.get("1.validations_per_s")
-    for w in counts:
-        if base:
-            sweep_fig[f"{w}.parallel_efficiency"] = round(
-                sweep_fig[f"{w}.validations_per_s"] / (w * base), 3)
+    sweep_fig, verdicts = timed_sweep(judge_all, n, counts, warm_up=2)
+    tag = cpu_tag()
     stages = np.concatenate([s for *_, s in units])
     same = float(np.mean([v.stage == str(s) for v, s in zip(verdicts, stages)]))
     top = max(counts)
@@ -205,17 +194,26 @@ def judge(hand, records, data: Path, workers: int):
 def sweep(hand, records, data: Path, counts) -> dict:
     """Validations/s at each worker count (after a warm-up batch) and the parallel
     efficiency against one worker."""
-    out = {}
-    for n in counts:
-        judge(hand, records[:max(8, n)], data, n)   # warm-up: scenes, pools, caches
+    return timed_sweep(lambda n, limit=None: judge(hand, records[:limit], data, n),
+                       len(records), counts, warm_up=8)[0]
+
+
+def timed_sweep(judge_at, n: int, counts, warm_up: int) -> tuple[dict, list]:
+    """({"<w>.validations_per_s", "<w>.parallel_efficiency"}, the last count's verdicts):
+    ``judge_at(workers, limit=None)`` judges the ``n`` grasps (the first ``limit`` of them),
+    timed warm at each worker count after a warm-up on ``max(warm_up, workers)`` grasps
+    (scenes, pools, compiled QPs); efficiency is against one worker."""
+    out, verdicts = {}, []
+    for w in counts:
+        judge_at(w, limit=max(warm_up, w))
         t0 = time.perf_counter()
-        judge(hand, records, data, n)
-        out[f"{n}.validations_per_s"] = round(len(records) / (time.perf_counter() - t0), 3)
+        verdicts = judge_at(w)
+        out[f"{w}.validations_per_s"] = round(n / (time.perf_counter() - t0), 3)
     base = out.get("1.validations_per_s")
-    for n in counts:
+    for w in counts:
         if base:
-            out[f"{n}.parallel_efficiency"] = round(out[f"{n}.validations_per_s"] / (n * base), 3)
-    return out
+            out[f"{w}.parallel_efficiency"] = round(out[f"{w}.validations_per_s"] / (w * base), 3)
+    return out, verdicts
 
 
 def profile(verdicts) -> dict:

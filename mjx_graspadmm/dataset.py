@@ -116,6 +116,14 @@ def load_unit(path: str | os.PathLike) -> dict:
     return out
 
 
+def unit_pieces(unit: Mapping[str, np.ndarray]) -> list[np.ndarray]:
+    """The object's convex pieces stored in an object-size file: (n_i, 3) float64 vertices each,
+    split from ``object_piece_vertices`` by ``object_piece_sizes``."""
+    sizes = np.asarray(unit["object_piece_sizes"])
+    verts = np.asarray(unit["object_piece_vertices"], np.float64)
+    return np.split(verts, np.cumsum(sizes)[:-1])
+
+
 def verify_unit(path: str | os.PathLike, unit_key: str) -> bool:
     """True when ``path`` is a complete, readable object-size file for ``unit_key``."""
     try:

@@ -49,11 +49,6 @@ def pick(unit: dict, n: int) -> list[int]:
     return [int(i) for grp in (passed, gpu, rest) for i in np.nonzero(grp)[0]][:n]
 
 
-def _pieces(unit):
-    v, sizes = np.asarray(unit["object_piece_vertices"]), np.asarray(unit["object_piece_sizes"])
-    return np.split(v, np.cumsum(sizes)[:-1])
-
-
 def _hand_from_manifest(run_dir):
     from mjx_graspadmm.assets.hands import load_hand
 
@@ -80,7 +75,7 @@ class _GraspFrames:
         from mjx_graspadmm.scene import build_optimisation_scene
 
         self.unit = unit
-        self.scene = build_optimisation_scene(hand, _pieces(unit), SceneConfig(), 64)
+        self.scene = build_optimisation_scene(hand, ds.unit_pieces(unit), SceneConfig(), 64)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
         self.fk = HandFK(hand)

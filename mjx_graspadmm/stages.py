@@ -156,8 +156,7 @@ def validate_survivors(hand, templates, scaled, res: dict, errors: np.ndarray,
                         scaled.center_of_mass, cfg)
         q = quat[todo] / np.linalg.norm(quat[todo], axis=1, keepdims=True)
         grasps = Grasps(res["root_pos"][todo], q, res["joints"][todo])
-        req = [[g for g, on in zip(templates.group_names, templates.required[t]) if on]
-               for t in res["template"][todo]]
+        req = templates.required_names(res["template"][todo])
         verdicts = val.validate(grasps, required_groups=req, workers=cfg.validate.workers)
         gidx = {g: j for j, g in enumerate(templates.group_names)}
         bidx = {b: j for j, b in enumerate(hand.body_names)}

@@ -31,6 +31,7 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_graspadmm import dataset as ds
 from mjx_graspadmm import init
 from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.assets.templates import TemplateSet
@@ -182,10 +183,7 @@ def _real_contacts(lib: TemplateLibrary, arrays, take: np.ndarray) -> list[tuple
     from mjx_graspadmm.assets.hands import validation_hand
     from mjx_graspadmm.validate import Validator
 
-    sizes = np.asarray(arrays["object_piece_sizes"])
-    verts = np.asarray(arrays["object_piece_vertices"], np.float64)
-    pieces = np.split(verts, np.cumsum(sizes)[:-1])
-    val = Validator(validation_hand(lib.hand, lib.cfg.validate.hand_mjcf), pieces,
+    val = Validator(validation_hand(lib.hand, lib.cfg.validate.hand_mjcf), ds.unit_pieces(arrays),
                     np.asarray(arrays["object_center_of_mass"]), lib.cfg)
     index_of = {i: lib.hand.body_names.index(n) for n, i in val.eval.hand_body_ids.items()}
     out = []

@@ -103,6 +103,11 @@ class TemplateSet:
     body_group: np.ndarray
     categories: tuple[str, ...] = ()
 
+    def required_names(self, template_indices) -> list[list[str]]:
+        """Per entry of ``template_indices``: the names of the groups its template requires."""
+        return [[g for g, on in zip(self.group_names, self.required[t]) if on]
+                for t in template_indices]
+
 
 def _fail(source, field, msg):
     raise TemplateError(f"template {source}: {field}: {msg}")
