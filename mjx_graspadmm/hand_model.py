@@ -21,7 +21,8 @@ import mujoco
 import numpy as np
 
 from mjx_graspadmm import geometry
-from mjx_graspadmm.assets.hands import HandAsset, geom_spheres, is_collision_geom
+from mjx_graspadmm.assets.geom_primitives import geom_spheres, is_collision_geom
+from mjx_graspadmm.assets.hands import HandAsset
 
 log = logging.getLogger(__name__)
 

@@ -35,7 +35,8 @@ import numpy as np
 import trimesh
 
 from mjx_graspadmm import geometry, quality, rotations
-from mjx_graspadmm.assets.hands import HandAsset, geom_spheres, is_collision_geom
+from mjx_graspadmm.assets.geom_primitives import geom_spheres, is_collision_geom
+from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.assets.templates import TemplateSet
 from mjx_graspadmm.config import InitConfig, QualityConfig
 

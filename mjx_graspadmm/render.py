@@ -61,6 +61,9 @@ def _hand_from_manifest(run_dir):
 HAND_RGBA = (0.85, 0.7, 0.55, 1.0)
 OBJECT_RGBA = (0.3, 0.5, 0.9, 0.8)
 HAND_POINT_RGBA = (0.1, 0.9, 0.1, 1.0)
+# ``hand check``: one colour per spec group (fingers, palm), cycled.
+GROUP_RGBA = ((0.85, 0.35, 0.2, 1.0), (0.95, 0.7, 0.15, 1.0), (0.45, 0.7, 0.25, 1.0),
+              (0.3, 0.6, 0.9, 1.0), (0.6, 0.35, 0.75, 1.0), (0.6, 0.6, 0.6, 1.0))
 TARGET_RGBA = (0.9, 0.1, 0.1, 1.0)
 
 
@@ -278,20 +281,26 @@ def render_unit_matplotlib(hand, unit: dict, indices, out_dir: Path, px: int = 4
 
 
 def render_hand_pose(hand, joints, path: Path, points=(), px: int = 320, object_mesh=None,
-                     view: tuple[float, float] = (-65.0, 20.0)) -> Path:
+                     view: tuple[float, float] = (-65.0, 20.0), by_group: bool = False) -> Path:
     """PNG of ``hand`` alone (fixed base, MJCF root pose) at ``joints`` (spec order), drawn
     with matplotlib (no OpenGL): its collision geometry, ``points`` ((k, 3) world) in green and
     an optional object (``object_mesh`` = world vertices (V, 3), faces (F, 3)) in blue; ``view``
-    = (azimuth, elevation) in degrees. Draws the template pictures of
-    scenes/templates/design_shadow.py."""
+    = (azimuth, elevation) in degrees; ``by_group``: each spec group in its own colour
+    (``hand check``). Draws the template pictures of scenes/templates/design_shadow.py."""
     import mujoco
 
-    from mjx_graspadmm.assets.hands import is_collision_geom
+    from mjx_graspadmm.assets.geom_primitives import is_collision_geom
 
     model = hand.model()
     data = mujoco.MjData(model)
     hand.pose(model, data, joints)
-    geoms = [(g, HAND_RGBA) for g in range(model.ngeom) if is_collision_geom(model, g)]
+    groups = list(hand.groups)
+
+    def rgba(g):
+        grp = hand.group_of_body(model.body(model.geom_bodyid[g]).name)
+        return GROUP_RGBA[groups.index(grp) % len(GROUP_RGBA)] if by_group and grp else HAND_RGBA
+
+    geoms = [(g, rgba(g)) for g in range(model.ngeom) if is_collision_geom(model, g)]
     local = {g: _subdivided(*_geom_mesh(model, g), 0.01) for g, _ in geoms}
     light = _light(*view)
     tris, colours = _shaded_triangles(data, geoms, local, light)

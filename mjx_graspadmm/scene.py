@@ -23,7 +23,8 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from mjx_graspadmm.assets.hands import PER_JOINT, Actuation, HandAsset, geom_spheres
+from mjx_graspadmm.assets.geom_primitives import geom_spheres
+from mjx_graspadmm.assets.hands import PER_JOINT, Actuation, HandAsset
 from mjx_graspadmm.config import SceneConfig
 
 MOCAP_BODY = "hand_mocap"

@@ -10,7 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_graspadmm.assets.hands import HANDS_DIR, is_collision_geom, load_hand
+from mjx_graspadmm.assets.geom_primitives import is_collision_geom
+from mjx_graspadmm.assets.hands import HANDS_DIR, load_hand
 
 MENAGERIE_SHADOW = "hands/shadow_hand/right_hand.xml"
 FINGERS = ("ff", "mf", "rf", "lf")

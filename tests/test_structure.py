@@ -126,7 +126,7 @@ LAYERS = (("config", "config_rules", "fileio"),
           ("dataset", "schema", "metrics", "distributed", "template_library"),
           ("run_config", "stages", "run_state", "report", "pipeline"),
           ("peer_frames",),
-          ("merge", "export", "grasp_io", "render", "run"))
+          ("merge", "export", "grasp_io", "render", "run", "hand"))
 
 
 def test_imports_flow_down_the_layers():

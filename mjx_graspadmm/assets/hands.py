@@ -21,6 +21,7 @@ from typing import Mapping
 
 import mujoco
 import numpy as np
+from mjx_graspadmm.assets.geom_primitives import is_collision_geom, primitive_sdf
 from mjx_graspadmm.config import read_yaml
 
 SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
@@ -81,6 +82,11 @@ class HandAsset:
       demo_size: the object size (m, bounding-box half-diagonal) of the CPU demo profile
         (``run.scale=auto``; spec key ``demo_size``, default 0.1): a size the hand's default
         templates were designed for.
+      template_dir: the folder of the hand's own templates (spec key ``template_dir``, relative
+        to the spec; default ``scenes/templates/<name>``).
+      validation_mjcf: the model validation judges on when ``validate.hand_mjcf`` is ""
+        (spec key ``validation_mjcf``, relative to the spec; None = this hand's own MJCF):
+        ``hand init --capsules`` points it at the original collision geometry.
     """
 
     name: str
@@ -98,6 +104,8 @@ class HandAsset:
     actuation: Actuation = PER_JOINT
     default_templates: str = ""
     demo_size: float = DEFAULT_DEMO_SIZE
+    template_dir: Path | None = None
+    validation_mjcf: Path | None = None
 
     @property
     def num_joints(self) -> int:
@@ -156,7 +164,8 @@ def resolve_hand(hand: str) -> tuple[Path, Path]:
 
 # The keys a hand spec may have (any other is a typo, reported before anything is loaded).
 SPEC_KEYS = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
-             "point_tolerance", "actuation", "templates", "demo_size"}
+             "point_tolerance", "actuation", "templates", "demo_size", "template_dir",
+             "validation_mjcf"}
 ACTUATION_KEYS = {"couplings", "forcerange", "ctrl_limited"}
 
 
@@ -326,7 +335,19 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
         candidate_normals=np.array(normals),
         actuation=_actuation(raw.get("actuation"), joints, where),
         default_templates=_default_templates(raw.get("templates", ""), where),
-        demo_size=_demo_size(raw.get("demo_size", DEFAULT_DEMO_SIZE), where))
+        demo_size=_demo_size(raw.get("demo_size", DEFAULT_DEMO_SIZE), where),
+        template_dir=_path_key(raw, "template_dir", spec_path, where, "dir"),
+        validation_mjcf=_path_key(raw, "validation_mjcf", spec_path, where, "file"))
+
+
+def _path_key(raw, key: str, spec_path: Path, where: str, kind: str) -> Path | None:
+    """Spec key ``key``: a path relative to the spec, which must exist (None when absent)."""
+    if key not in raw:
+        return None
+    p = (spec_path.parent / str(raw[key])).resolve()
+    if not (p.is_dir() if kind == "dir" else p.is_file()):
+        raise HandError(f"{where}: {key} {raw[key]!r}: no such {kind} ({p})")
+    return p
 
 
 def _default_templates(raw, where: str) -> str:
@@ -350,11 +371,13 @@ def _hand_on(spec_path: Path, mjcf_path: Path) -> HandAsset:
 
 def validation_hand(hand: HandAsset, mjcf: str | Path = "") -> HandAsset:
     """The hand whose collision geometry validation judges on (``validate.hand_mjcf``):
-    ``hand`` itself for "", else its spec on ``mjcf``, which must have the same joints (order
+    for "", the spec's ``validation_mjcf`` or else ``hand`` itself; otherwise its spec on ``mjcf``, which must have the same joints (order
     included) and the spec's bodies. Its contact candidates are not checked against that model
     (validation does not use them)."""
     if not str(mjcf):
-        return hand
+        if hand.validation_mjcf is None:
+            return hand
+        mjcf = hand.validation_mjcf
     try:
         other = _hand_on(Path(hand.spec_path).resolve(), Path(mjcf).resolve())
     except HandError as exc:
@@ -374,34 +397,6 @@ def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
     return False
 
 
-def is_collision_geom(model: mujoco.MjModel, g: int) -> bool:
-    return bool(model.geom_contype[g] or model.geom_conaffinity[g])
-
-
-def geom_spheres(model: mujoco.MjModel, g: int, spacing: float):
-    """Spheres (geom frame centres (n, 3), radii (n,)) covering one primitive geom: a sphere
-    itself; a capsule or cylinder by spheres of its radius on its axis, end to end, at most
-    ``spacing`` apart; a box by spheres of its smallest half-size on a grid; none for meshes.
-    Shared by the initialisation's penetration filter, the GPU filter and the MJX scene's
-    capsule chains."""
-    t, s = int(model.geom_type[g]), model.geom_size[g]
-    G = mujoco.mjtGeom
-    if t == int(G.mjGEOM_SPHERE):
-        return np.zeros((1, 3)), np.array([s[0]])
-    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
-        n = max(2, int(np.ceil(2 * s[1] / spacing)) + 1)
-        z = np.linspace(-s[1], s[1], n)
-        return np.stack([np.zeros(n), np.zeros(n), z], 1), np.full(n, s[0])
-    if t == int(G.mjGEOM_BOX):
-        r = s[:3].min()
-        axes = [np.linspace(-(h - r), h - r, max(1, int(np.ceil(2 * (h - r) / spacing)) + 1))
-                for h in s[:3]]
-        c = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-        return c, np.full(len(c), r)
-    # meshes and others: one sphere on the bounding radius would be far too coarse; skip.
-    return np.zeros((0, 3)), np.zeros(0)
-
-
 def _distance_to_body_geoms(model: mujoco.MjModel, body: int, p_body: np.ndarray) -> float | None:
     """Smallest |signed distance| from a body-frame point to the body's collision geoms."""
     best = None
@@ -411,36 +406,9 @@ def _distance_to_body_geoms(model: mujoco.MjModel, body: int, p_body: np.ndarray
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, model.geom_quat[g])
         local = rot.reshape(3, 3).T @ (p_body - model.geom_pos[g])
-        d = abs(primitive_sdf(model, g, local))
+        try:
+            d = abs(primitive_sdf(model, g, local))
+        except ValueError as exc:      # a plane, heightfield or SDF geom on a hand link
+            raise HandError(str(exc)) from exc
         best = d if best is None else min(best, d)
     return best
-
-
-def primitive_sdf(model: mujoco.MjModel, g: int, x: np.ndarray) -> float:
-    """Signed distance of a geom-frame point to geom ``g`` (exact for primitives; for meshes,
-    the distance to the plane set of the convex hull, exact on faces, a lower bound near edges)."""
-    t = int(model.geom_type[g])  # plain int: numpy ints and mjtGeom do not always compare
-    s = model.geom_size[g]
-    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return float(np.linalg.norm(x) - s[0])
-    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        z = np.clip(x[2], -s[1], s[1])
-        return float(np.linalg.norm(x - np.array([0, 0, z])) - s[0])
-    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        dr = np.hypot(x[0], x[1]) - s[0]
-        dz = abs(x[2]) - s[1]
-        return float(min(max(dr, dz), 0.0) + np.hypot(max(dr, 0.0), max(dz, 0.0)))
-    if t == mujoco.mjtGeom.mjGEOM_BOX:
-        q = np.abs(x) - s[:3]
-        return float(np.linalg.norm(np.maximum(q, 0.0)) + min(q.max(), 0.0))
-    if t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        k = np.linalg.norm(x / s[:3])
-        return float((k - 1.0) * s[:3].min())
-    if t == mujoco.mjtGeom.mjGEOM_MESH:
-        from scipy.spatial import ConvexHull
-        mid = model.geom_dataid[g]
-        start, n = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
-        verts = model.mesh_vert[start:start + n]
-        eq = ConvexHull(verts).equations
-        return float(np.max(eq[:, :3] @ x + eq[:, 3]))
-    raise HandError(f"geom {model.geom(g).name!r}: unsupported geom type {t} for contact points")

@@ -30,7 +30,8 @@ import mujoco
 import numpy as np
 import yaml
 
-from mjx_graspadmm.assets.hands import SCENES_DIR, HandAsset, is_collision_geom, primitive_sdf
+from mjx_graspadmm.assets.geom_primitives import is_collision_geom, primitive_sdf
+from mjx_graspadmm.assets.hands import SCENES_DIR, HandAsset
 from mjx_graspadmm.config import read_yaml
 
 CATEGORIES = ("fingertip", "power", "intermediate", "precision")
@@ -222,11 +223,12 @@ def load_template(path: str | Path, hand: HandAsset) -> Template:
 
 def load_templates(hand: HandAsset, folder: str | Path | None = None,
                    names: Sequence[str] | None = None) -> list[Template]:
-    """All templates in ``folder`` (default: the built-in ones for this hand,
-    ``scenes/templates/<hand name>/``), sorted by name; a folder holding Dexonomy's
+    """All templates in ``folder`` (default: the hand spec's ``template_dir``, else the
+    built-in ones, ``scenes/templates/<hand name>/``), sorted by name; a folder holding Dexonomy's
     ``raw_anno/`` is read by :func:`load_dexonomy_templates`. ``names`` selects a subset
     (prefixes allowed, e.g. ``["fingertip"]``)."""
-    folder = Path(folder) if folder is not None else TEMPLATES_DIR / hand.name
+    folder = (Path(folder) if folder is not None else hand.template_dir
+              or TEMPLATES_DIR / hand.name)
     if not folder.is_dir():
         raise TemplateError(f"template folder {folder}: not found")
     if (folder / "raw_anno").is_dir():

@@ -6,7 +6,7 @@ fingertip pads of k fingers opposing the thumb for fingertip grasps (apertures s
 large), and phalanges + palm + thumb wrapped around a cylinder for the power grasp (3+ fingers
 fit a cylinder, whose axis is free, rather than a sphere). Solved by
 least squares over the joint angles (within limits) and the sphere centre, from several starts
-(template_design.py, shared with design_shadow.py).
+(mjx_graspadmm/assets/template_design.py, shared with design_shadow.py and `hand init`).
 
 Run from the repository root:  python scenes/templates/design_allegro.py
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from template_design import Designer, Shape, write
+from mjx_graspadmm.assets.template_design import Designer, Shape, write
 
 OUT = Path(__file__).resolve().parent / "allegro_right"
 # Links pulled towards 4 mm apart while designing (two-sided: see template_design.Designer).

@@ -6,7 +6,7 @@ Each type names the hand parts that touch the object (the fingers and links Feix
 Dexonomy's annotations use for it: wraps on the phalanges and the palm, pinches on the
 fingertip pads or their ends, side grips on the radial / ulnar sides of the middle and distal
 phalanges, given as explicit points) and the object they close on (a sphere or a cylinder of
-a typical size). The pose comes from the least-squares design of template_design.py:
+a typical size). The pose comes from the least-squares design of mjx_graspadmm/assets/template_design.py:
 every contact on the object's surface with its normal pointing at the centre (across the axis
 of a cylinder), the thumb opposing the fingers where the type opposes them, no link inside the
 object, the links >= 2 mm apart, and J1 = J2 on every finger (one tendon drives them). On balls
@@ -29,7 +29,7 @@ import numpy as np
 import trimesh
 
 from mjx_graspadmm.render import render_hand_pose
-from template_design import Designer, Shape, write
+from mjx_graspadmm.assets.template_design import Designer, Shape, write
 
 OUT = Path(__file__).resolve().parent / "shadow_right"
 DESIGNER = Designer("shadow_right", margin=0.002, one_sided=True)

@@ -207,6 +207,14 @@ class Designer:
         extra = np.concatenate([extra, np.zeros(-len(extra) % 3)])
         return np.vstack([r, extra.reshape(-1, 3)]), c, u
 
+    def _explicit(self, specs, rolled, roll) -> list:
+        """``specs`` with the rolled contacts written as explicit points."""
+        ids, p, n = rolled
+        return [{"body": self.model.body(ids[i]).name,
+                 "point": [round(float(v), 6) for v in p[i]],
+                 "normal": [round(float(v), 6) for v in n[i]]} if i in roll else specs[i]
+                for i in range(len(specs))]
+
     def design(self, contacts, shape: Shape, q_init, free, seed=0, oppose=True, level=True,
                clearance=False, axis0=(np.pi / 2, 0.0), starts=12, prefer=None,
                spread=0.25, max_nfev=None, roll=(), roll_max=1.0) -> Fit:
@@ -261,11 +269,7 @@ class Designer:
         q = pose(best.x[:nf])
         rows, c, u = self._off_centre(q, best.x, nf, contacts, shape, oppose, level, roll)
         clash, depth = self.collisions(q, c, u)
-        _, p, n = self._rolled(contacts, roll, best.x[nf + 5:])
-        specs = [{"body": self.model.body(contacts[0][i]).name,
-                  "point": [round(float(v), 6) for v in p[i]],
-                  "normal": [round(float(v), 6) for v in n[i]]} if i in roll else specs[i]
-                 for i in range(len(specs))]
+        specs = self._explicit(specs, self._rolled(contacts, roll, best.x[nf + 5:]), roll)
         return Fit(q=q, err=float(np.linalg.norm(rows, axis=1).max()), clash=clash,
                    depth=depth, centre=c, axis=u, contacts=specs)
 

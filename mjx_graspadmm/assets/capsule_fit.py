@@ -1,0 +1,230 @@
+"""An MJX-friendly collision model fitted to a hand's own (``hand init --capsules``).
+
+MJX collides capsules (as sphere chains, ``scene.mjx_capsule_spheres``) several times faster
+than boxes and meshes: a box-link hand stepped at about 1/3-1/5 of a capsule-link hand's rate.
+So every link's collision geometry (boxes, meshes, anything) is replaced by one capsule fitted
+to it, and the palm (the root) by one box, as the built-in Allegro's palm. Kinematics,
+inertias (frozen from the original compiled model, so mass that came from the removed geoms is
+kept), joints, actuators and visual geoms are the original's.
+
+The fit: points sampled on the outer surface of the body's collision geoms (area-weighted, a
+point inside another geom of the same body dropped); a capsule by least squares on the
+distance of those points to its surface (from the principal axis), the palm by their oriented
+bounding box. :class:`FittedGeom` reports how far the original surface lies from the fitted
+one: max and mean of |signed distance| over the samples, in mm.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import trimesh
+from scipy.optimize import least_squares
+
+from mjx_graspadmm.assets.geom_primitives import (box_sdf, capsule_sdf, geom_frame, geom_mesh,
+                                                  geom_sdf, is_collision_geom)
+
+SAMPLES_PER_BODY = 3000
+# Samples not at least this far outside every other geom of the same body are interior
+# (overlaps, and faces where two geoms abut).
+INTERIOR_MARGIN = 1e-4
+
+
+@dataclasses.dataclass(frozen=True)
+class FittedGeom:
+    """One fitted geom in its body's frame: kind "capsule" (size (radius, half-length)) or
+    "box" (size = half-extents); pos (3,), quat (4,) wxyz; max_mm, mean_mm: |distance| of the
+    original surface samples to the fitted surface; back_max_mm, back_mean_mm: of the fitted
+    surface's samples to the original surface (where the fit bulges into empty space)."""
+
+    body: str
+    kind: str
+    pos: np.ndarray
+    quat: np.ndarray
+    size: np.ndarray
+    max_mm: float
+    mean_mm: float
+    back_max_mm: float = 0.0
+    back_mean_mm: float = 0.0
+
+
+def surface_samples(model: mujoco.MjModel, body: int, n: int = SAMPLES_PER_BODY,
+                    seed: int = 0) -> np.ndarray:
+    """(k, 3) body-frame points on the outer surface of the body's collision geoms."""
+    geoms = [g for g in np.nonzero(model.geom_bodyid == body)[0] if is_collision_geom(model, g)]
+    meshes = {g: geom_mesh(model, g) for g in geoms}
+    meshes = {g: m for g, m in meshes.items() if m is not None}
+    if not meshes:
+        return np.zeros((0, 3))
+    area = sum(m.area for m in meshes.values())
+    frames = {g: geom_frame(model, g) for g in meshes}
+    pts = []
+    for i, (g, m) in enumerate(meshes.items()):
+        local = m.sample(max(16, int(n * m.area / area)), seed=seed + i)
+        R, p = frames[g]
+        world = local @ R.T + p
+        keep = np.ones(len(world), bool)
+        for g2 in meshes:
+            if g2 != g:
+                R2, p2 = frames[g2]
+                keep &= geom_sdf(model, g2, (world - p2) @ R2) > INTERIOR_MARGIN
+        pts.append(world[keep])
+    return np.concatenate(pts)
+
+
+def _segment_distance(x, c, a, h):
+    t = np.clip((x - c) @ a, -h, h)
+    return np.linalg.norm(x - c - t[:, None] * a, axis=1)
+
+
+def fit_capsule(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """(centre (3,), unit axis (3,), radius, half-length) minimising the squared distances of
+    ``pts`` to the capsule surface, from their principal axis."""
+    c0 = pts.mean(0)
+    a0 = np.linalg.svd(pts - c0, full_matrices=False)[2][0]
+    s = (pts - c0) @ a0
+    radial = np.linalg.norm(pts - c0 - s[:, None] * a0, axis=1)
+    r0 = float(np.median(radial))
+    h0 = max(1e-4, 0.5 * (s.max() - s.min()) - r0)
+    c0 = c0 + 0.5 * (s.max() + s.min()) * a0
+
+    half = 0.5 * (s.max() - s.min())
+
+    def residual(x):
+        a = x[3:6] / np.linalg.norm(x[3:6])
+        return _segment_distance(pts, x[:3], a, x[6]) - x[7]
+
+    lo = np.concatenate([c0 - half - 0.01, [-2.0] * 3, [0.0, 1e-3]])
+    hi = np.concatenate([c0 + half + 0.01, [2.0] * 3, [half, half + 0.01]])
+    x0 = np.clip(np.concatenate([c0, a0, [h0, min(r0, half)]]), lo + 1e-9, hi - 1e-9)
+    sol = least_squares(residual, x0, bounds=(lo, hi), x_scale=0.01)
+    a = sol.x[3:6] / np.linalg.norm(sol.x[3:6])
+    return sol.x[:3], a, float(sol.x[7]), float(sol.x[6])
+
+
+def _quat_z_to(a: np.ndarray) -> np.ndarray:
+    """wxyz quaternion turning +z onto the unit vector ``a``."""
+    q = np.zeros(4)
+    mujoco.mju_quatZ2Vec(q, np.asarray(a, np.float64))
+    return q
+
+
+def _mm(d: np.ndarray) -> tuple[float, float]:
+    return round(1e3 * float(np.abs(d).max()), 3), round(1e3 * float(np.abs(d).mean()), 3)
+
+
+def _report(model, body: int, kind, pos, quat, size, d) -> FittedGeom:
+    """The fit with its deviations both ways (``d``: the original samples' distances to it)."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    if kind == "capsule":
+        mesh = trimesh.creation.capsule(height=2 * size[1], radius=size[0], count=[32, 32])
+    else:
+        mesh = trimesh.creation.box(extents=2 * size)
+    pts = mesh.sample(SAMPLES_PER_BODY, seed=0) @ R.reshape(3, 3).T + pos
+    back = np.full(len(pts), np.inf)
+    for g in np.nonzero(model.geom_bodyid == body)[0]:
+        if is_collision_geom(model, g):
+            Rg, pg = geom_frame(model, g)
+            back = np.minimum(back, geom_sdf(model, g, (pts - pg) @ Rg))
+    (mx, mean), (bmx, bmean) = _mm(d), _mm(back)
+    return FittedGeom(body=model.body(body).name, kind=kind, pos=pos, quat=quat, size=size,
+                      max_mm=mx, mean_mm=mean, back_max_mm=bmx, back_mean_mm=bmean)
+
+
+def fit_report(fits: list[FittedGeom]) -> dict:
+    """``fit.json``: per link its geom and deviations (mm); over the hand the largest and the
+    mean of the links' means, each way."""
+    links = {f.body: {"kind": f.kind, "size_mm": [round(1e3 * float(v), 2) for v in f.size],
+                      "max_mm": f.max_mm, "mean_mm": f.mean_mm, "back_max_mm": f.back_max_mm,
+                      "back_mean_mm": f.back_mean_mm} for f in fits}
+    return {"links": links,
+            "max_mm": max(f.max_mm for f in fits),
+            "mean_mm": round(float(np.mean([f.mean_mm for f in fits])), 3),
+            "back_max_mm": max(f.back_max_mm for f in fits),
+            "back_mean_mm": round(float(np.mean([f.back_mean_mm for f in fits])), 3)}
+
+
+def format_report(report: dict) -> str:
+    rows = ["fitted collision model (mm; original -> fit | fit -> original):"]
+    for b, r in report["links"].items():
+        rows.append(f"  {b:20s} {r['kind']:7s} mean {r['mean_mm']:5.2f} max {r['max_mm']:6.2f}"
+                    f" | mean {r['back_mean_mm']:5.2f} max {r['back_max_mm']:6.2f}")
+    rows.append(f"  hand: mean {report['mean_mm']:.2f} max {report['max_mm']:.2f} | mean "
+                f"{report['back_mean_mm']:.2f} max {report['back_max_mm']:.2f}")
+    return "\n".join(rows)
+
+
+def fit_body(model: mujoco.MjModel, body: int, as_box: bool) -> FittedGeom | None:
+    """The fitted geom of one body (None when it has no collision geometry)."""
+    pts = surface_samples(model, body)
+    if not len(pts):
+        return None
+    if as_box:
+        T, extents = trimesh.bounds.oriented_bounds(pts)
+        to_body = np.linalg.inv(T)            # oriented_bounds maps points into the box frame
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, to_body[:3, :3].flatten())
+        local = pts @ T[:3, :3].T + T[:3, 3]
+        return _report(model, body, "box", to_body[:3, 3], quat, 0.5 * extents,
+                       box_sdf(local, 0.5 * extents))
+    c, a, r, h = fit_capsule(pts)
+    quat = _quat_z_to(a)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    local = (pts - c) @ R.reshape(3, 3)
+    return _report(model, body, "capsule", c, quat, np.array([r, h]), capsule_sdf(local, r, h))
+
+
+def fit_hand(model: mujoco.MjModel, root: int, bodies) -> list[FittedGeom]:
+    """Fitted geoms of ``bodies`` (ids): a box for ``root``, a capsule for every other."""
+    out = [fit_body(model, b, as_box=(b == root)) for b in bodies]
+    return [f for f in out if f is not None]
+
+
+def write_fitted_mjcf(mjcf: str | Path, fits: list[FittedGeom], out_path: str | Path) -> Path:
+    """``mjcf`` with each fitted body's collision geoms replaced by its fitted geom
+    (``<body>_fit``, colliding like the geoms it replaces) and every body's inertia frozen as
+    the original compiles it. Mesh and texture paths are made absolute."""
+    mjcf = Path(mjcf).resolve()
+    spec = mujoco.MjSpec.from_file(str(mjcf))
+    full = spec.compile()
+    for b in range(1, full.nbody):
+        body = spec.body(full.body(b).name)
+        body.explicitinertial = True
+        body.mass = float(full.body_mass[b])
+        body.ipos = full.body_ipos[b].copy()
+        body.iquat = full.body_iquat[b].copy()
+        body.inertia = full.body_inertia[b].copy()
+    for f in fits:
+        bid = full.body(f.body).id
+        geoms = [g for g in np.nonzero(full.geom_bodyid == bid)[0] if is_collision_geom(full, g)]
+        g0 = geoms[0]
+        kept = dict(contype=int(full.geom_contype[g0]), conaffinity=int(full.geom_conaffinity[g0]),
+                    condim=int(full.geom_condim[g0]), friction=full.geom_friction[g0].copy())
+        for el in [_spec_geom(spec, full, g) for g in geoms]:
+            spec.delete(el)
+        kind = mujoco.mjtGeom.mjGEOM_CAPSULE if f.kind == "capsule" else mujoco.mjtGeom.mjGEOM_BOX
+        size = [f.size[0], f.size[1], 0.0] if f.kind == "capsule" else list(f.size)
+        spec.body(f.body).add_geom(name=f"{f.body}_fit", type=kind, size=size, pos=f.pos,
+                                   quat=f.quat, rgba=[0.85, 0.55, 0.2, 0.5], **kept)
+    spec.meshdir = str((mjcf.parent / (spec.meshdir or "")).resolve())
+    spec.texturedir = str((mjcf.parent / (spec.texturedir or "")).resolve())
+    spec.compile()
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(spec.to_xml())
+    return out
+
+
+def _spec_geom(spec: mujoco.MjSpec, full: mujoco.MjModel, g: int):
+    """The MjSpec element of compiled geom ``g`` (named ones by name, others by their rank
+    among their body's geoms, the order both keep)."""
+    if full.geom(g).name:
+        return spec.geom(full.geom(g).name)
+    bid = full.geom_bodyid[g]
+    rank = int(np.sum(full.geom_bodyid[:g] == bid))
+    return spec.body(full.body(bid).name).geoms[rank]
