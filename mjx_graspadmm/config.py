@@ -158,7 +158,7 @@ class InitConfig:
 
     surface_points: int = 1024
     rotations: int = 8
-    hypotheses: int = 8192   # per object-size; per template with selection per_template
+    hypotheses: int = 8192   # per object-size; per template with per_template / per_category
     align_steps: int = 100
     align_lr: float = 1e-2
     attempts: int = 100
@@ -172,10 +172,12 @@ class InitConfig:
     qp_mu_t: float = 0.0
     # Projected-gradient iterations of the (loose) QP screen at initialisation.
     qp_iterations: int = 100
-    # How the attempts are shared among the templates: "per_template" (round-robin over the
-    # templates with valid hypotheses, as Dexonomy's per-template initialisation), "pooled"
-    # (farthest points over all valid hypotheses: 8.8 GSR points higher on 4 shared objects),
-    # or "auto": per_template for taxonomy (type-aware) templates, else pooled.
+    # How the attempts are shared among the templates: "per_template" (every template its
+    # share, padded with rejected hypotheses as Dexonomy pads each template's run),
+    # "per_category" (every category its share, then every template of it), "pooled"
+    # (farthest points over all valid hypotheses: 8.8 GSR points higher on 4 shared objects
+    # with the fingertip templates), or "auto": per_category for taxonomy (type-aware)
+    # templates, else pooled.
     selection: str = "auto"
     # The pool the attempts are drawn from, as a multiple of ``attempts``: the valid hypotheses
     # of lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen and

@@ -4,8 +4,8 @@ Per object-size:
 
 1. hypotheses = evenly sampled surface points (inward normals) x in-plane rotations, each with a
    random template and a random anchor contact of that template (``init.selection`` =
-   per_template: ``init.hypotheses`` for each template, as Dexonomy initialises every template
-   on its own);
+   per_template or per_category: ``init.hypotheses`` for each template, as Dexonomy
+   initialises every template on its own);
 2. place the hand so the anchor contact sits on the surface point with its outward hand normal
    along the inward object normal (opposed normals), rotated about that normal by the in-plane
    angle;
@@ -16,7 +16,8 @@ Per object-size:
    misalignment), approximate hand-object penetration (spheres covering the hand's collision
    geoms against the object's signed distance), QP metric (filter friction, loose threshold);
 5. farthest-point selection of ``attempts`` candidates among those passing; when too few pass,
-   rejected ones fill the remaining slots, as Dexonomy does, and are flagged ``valid = False``.
+   rejected ones fill the remaining slots, as Dexonomy does, and are flagged ``valid = False``
+   (per_template / per_category: every template / category gets its share so, :func:`select`).
 
 Template contact points and the hand's covering spheres are fixed in the hand-root frame at the
 template pose, so they are computed once on the CPU (MuJoCo forward kinematics) and the whole
@@ -43,7 +44,7 @@ from mjx_graspadmm.config import InitConfig, QualityConfig
 
 @partial(jax.tree_util.register_dataclass,
          data_fields=["points", "normals", "body_index", "mask", "spheres", "sphere_radius",
-                      "joints", "fill"], meta_fields=[])
+                      "joints", "fill", "category"], meta_fields=[])
 @dataclasses.dataclass(frozen=True)
 class TemplateFrames:
     """Template geometry in the hand-root frame at each template slot's joint pose.
@@ -53,7 +54,9 @@ class TemplateFrames:
     bootstrapped from its grasps (:mod:`mjx_graspadmm.template_library`; B = 1 without).
     points, normals (K, m, 3): contact points / outward normals; body_index, mask (K, m);
     spheres (K, S, 3): centres of spheres covering the hand's collision geoms; sphere_radius (S,);
-    joints (K, nj); fill (T,): the filled slots of each type (the first ``fill[t]``).
+    joints (K, nj); fill (T,): the filled slots of each type (the first ``fill[t]``);
+    category (T,): each type's category as an index (its rank among the set's categories in
+    order of appearance), which ``init.selection=per_category`` balances.
     """
 
     points: jax.Array
@@ -64,6 +67,16 @@ class TemplateFrames:
     sphere_radius: jax.Array
     joints: jax.Array
     fill: jax.Array
+    category: jax.Array
+
+
+def category_index(categories, count: int) -> np.ndarray:
+    """(count,) int32: each template's category as its rank in order of first appearance (all
+    0 when the set records no categories)."""
+    if not categories:
+        return np.zeros(count, np.int32)
+    first = list(dict.fromkeys(categories))
+    return np.array([first.index(c) for c in categories], np.int32)
 
 
 @partial(jax.tree_util.register_dataclass,
@@ -136,7 +149,8 @@ def template_frames(hand: HandAsset, templates: TemplateSet,
                           body_index=jnp.asarray(templates.body_index),
                           mask=jnp.asarray(templates.mask), spheres=f32(spheres),
                           sphere_radius=f32(radius), joints=f32(templates.joints),
-                          fill=jnp.ones(T, jnp.int32))
+                          fill=jnp.ones(T, jnp.int32),
+                          category=jnp.asarray(category_index(templates.categories, T)))
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int):
@@ -289,43 +303,59 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
             "loss": jnp.where(jnp.isfinite(loss), loss, jnp.inf)}
 
 
-def select(R, trans, valid, loss, size, count: int, template=None, num_templates: int = 1):
+def select(R, trans, valid, loss, size, count: int, template=None, num_templates: int = 1,
+           category=None):
     """Step 4: ``count`` hypothesis indices, farthest-point selection over (root position /
     size, 0.1 * rotation) among the valid ones from the lowest-loss valid one, then rejected
     hypotheses for any remaining slots.
 
-    With ``template`` (H,) given, the valid picks go round-robin over the templates that still
-    have valid hypotheses (each pick from a template with the fewest picks so far, the farthest
-    among those), as Dexonomy, which initialises every template on its own, gives each template
-    its share of the attempts. Pooled, the templates that align most easily take most of them
-    (2-finger pinches took 83 % of the attempts on the shared objects), yet sharing measured
-    8.8 GSR points lower on 4 shared objects (``bench/RESULTS.md``), so pooled is the default."""
+    With ``template`` (H,) given, the picks go round-robin over the templates (each pick from a
+    template with the fewest picks so far: the farthest of its valid hypotheses, or, when it has
+    none left, a rejected one), so every template gets ``count / T`` attempts (+- 1), as
+    Dexonomy, which initialises every template on its own and pads each with rejected
+    hypotheses, gives every object-template pair its attempts. With ``category`` (T,) too, the
+    round-robin goes over the categories first, then over the templates of the category whose
+    turn it is, so each category gets ``count / C`` (``init.selection=per_category``).
+
+    Pooled, the templates that align most easily take most of the attempts (2-finger pinches
+    took 83 % of them on the shared objects), yet sharing measured 8.8 GSR points lower on 4
+    shared objects with the fingertip templates (``bench/RESULTS.md``), so pooled is their
+    default. The rejected fill-ins come in hypothesis order (random surface points), not by
+    loss: ``-1e30 - loss`` rounds to ``-1e30`` in float32; kept, as every measured figure."""
     H = R.shape[0]
     feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
     first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
     tmpl = jnp.zeros(H, jnp.int32) if template is None else template.astype(jnp.int32)
     T = 1 if template is None else num_templates
+    cat = jnp.zeros(T, jnp.int32) if category is None else jnp.asarray(category, jnp.int32)
     one_hot = jax.nn.one_hot(tmpl, T, dtype=jnp.int32)                      # (H, T)
+    cat_hot = jax.nn.one_hot(cat, T, dtype=jnp.int32)                       # (T, C <= T)
+    big = jnp.iinfo(jnp.int32).max
 
     def fps(carry, _):
         mind, chosen_mask, last, taken = carry
         d = jnp.sum((feat - feat[last]) ** 2, axis=1)
         mind = jnp.minimum(mind, d)
-        open_ = valid & ~chosen_mask
-        has_open = jnp.any(one_hot * open_[:, None], axis=0)                 # (T,)
-        fewest = jnp.min(jnp.where(has_open, taken, jnp.iinfo(jnp.int32).max))
-        eligible = open_ & (taken[tmpl] == fewest)
-        score = jnp.where(eligible, mind, -jnp.inf)
-        # -1e30 swamps -loss in float32, so the rejected fill-ins come in hypothesis order
-        # (random surface points), not by loss; kept: every measured figure was made so.
-        fallback = jnp.where(~chosen_mask, -loss, -jnp.inf) - 1e30
+        left = ~chosen_mask
+        has_left = jnp.any(one_hot * left[:, None], axis=0)                  # (T,)
+        if template is None:
+            in_turn = left
+        else:
+            cat_taken = taken @ cat_hot                                      # (C,) picks
+            cat_left = (has_left.astype(jnp.int32) @ cat_hot) > 0
+            turn_cat = cat_taken == jnp.min(jnp.where(cat_left, cat_taken, big))
+            t_ok = has_left & turn_cat[cat]          # templates of the categories in turn
+            fewest = jnp.min(jnp.where(t_ok, taken, big))
+            in_turn = left & (t_ok & (taken == fewest))[tmpl]
+        open_ = in_turn & valid
+        score = jnp.where(open_, mind, -jnp.inf)
+        fallback = jnp.where(in_turn, -loss, -jnp.inf) - 1e30
         pick = jnp.argmax(jnp.where(jnp.any(open_), score, fallback))
-        taken = taken + jnp.where(open_[pick], one_hot[pick], 0)   # (T,) valid picks so far
+        taken = taken + one_hot[pick]                                 # (T,) picks so far
         return (mind, chosen_mask.at[pick].set(True), pick, taken), pick
 
     init_mask = jnp.zeros(H, bool).at[first].set(True)
-    taken0 = jnp.where(valid[first], one_hot[first], 0)
-    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, taken0), None,
+    _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, one_hot[first]), None,
                             length=count - 1)
     return jnp.concatenate([first[None], picks])
 
@@ -355,7 +385,7 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     """Candidates for one object-size: place -> align -> screen -> select (see the module
     docstring). ``tensors``: its MeshTensors (scaled); ``surface_points/normals`` (S, 3) from
     :func:`sample_surface`; ``center`` (3,) the centre of mass (metres)."""
-    balanced = cfg.selection == "per_template"
+    balanced = cfg.selection in ("per_template", "per_category")
     T = frames.fill.shape[0]
     H = (num_hypotheses or cfg.hypotheses) * (T if balanced else 1)
     m = frames.mask.shape[1]
@@ -366,7 +396,8 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     s = screen(tensors, frames, R, trans, slot, center, cfg, qcfg)
     pool = selection_pool(s["valid"], s["metric"], s["loss"], round(cfg.selection_pool * N),
                           t_idx if balanced else None, T)
-    sel = select(R, trans, pool, s["loss"], tensors.scale, N, t_idx if balanced else None, T)
+    sel = select(R, trans, pool, s["loss"], tensors.scale, N, t_idx if balanced else None, T,
+                 frames.category if cfg.selection == "per_category" else None)
     k_sel = slot[sel]
     return Candidates(
         root_pos=trans[sel], root_quat=rotations.mat_to_quat(R[sel]),

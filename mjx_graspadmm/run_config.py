@@ -71,13 +71,14 @@ def resolve_templates(cfg: Config, hand) -> Config:
 
 def resolve_selection(cfg: Config, categories) -> Config:
     """``cfg`` with ``init.selection`` "auto" resolved for the run's template ``categories``:
-    per_template when any is a taxonomy category (a type-aware run gives every grasp type its
-    share of the attempts, as Dexonomy initialises each template on its own), else pooled."""
+    per_category when any is a taxonomy category (a type-aware run gives every category, and
+    within it every grasp type, its share of the attempts, padded with rejected hypotheses as
+    Dexonomy pads each template's run), else pooled."""
     if cfg.init.selection != "auto":
         return cfg
     typed = any(c != "fingertip" for c in categories)
     return dataclasses.replace(cfg, init=dataclasses.replace(
-        cfg.init, selection="per_template" if typed else "pooled"))
+        cfg.init, selection="per_category" if typed else "pooled"))
 
 
 def check_run_config(cfg: Config) -> None:

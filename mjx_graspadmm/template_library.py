@@ -67,6 +67,7 @@ class TemplateLibrary:
         base = init.template_frames(hand, types)
         self._frames = {f: rep(getattr(base, f)) for f in _SLOT_FIELDS}
         self._radius = np.asarray(base.sphere_radius)
+        self._category = np.asarray(base.category)
         self.generation = np.zeros(T * B, np.int32)
         self.fill = np.ones(T, np.int32)
         self.added = np.zeros(T, np.int64)
@@ -90,7 +91,8 @@ class TemplateLibrary:
                 points=f32(fr["points"]), normals=f32(fr["normals"]),
                 body_index=jnp.asarray(fr["body_index"]), mask=jnp.asarray(fr["mask"]),
                 spheres=f32(fr["spheres"]), sphere_radius=f32(self._radius),
-                joints=f32(fr["joints"]), fill=jnp.asarray(self.fill))
+                joints=f32(fr["joints"]), fill=jnp.asarray(self.fill),
+                category=jnp.asarray(self._category))
         return self._jax
 
     def slot_info(self, slot: np.ndarray) -> dict:

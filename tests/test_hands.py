@@ -117,6 +117,13 @@ def test_spec_errors_name_the_problem(tmp_path, shared_data):
     for bad_size in (0, -0.1, "small", float("nan")):
         with pytest.raises(HandError, match="demo_size must be a positive number"):
             load_hand(spec=write(demo_size=bad_size))
+    with pytest.raises(HandError, match="template_dir 'no_templates': no such dir"):
+        load_hand(spec=write(template_dir="no_templates"))
+    with pytest.raises(HandError, match="validation_mjcf 'gone.xml': no such file"):
+        load_hand(spec=write(validation_mjcf="gone.xml"))
+    (tmp_path / "mine").mkdir()
+    hand = load_hand(spec=write(template_dir="mine"))
+    assert hand.template_dir == (tmp_path / "mine").resolve() and hand.validation_mjcf is None
 
 
 def test_demo_profile_runs_at_the_hands_demo_size():

@@ -96,11 +96,7 @@ def test_random_hand_poses_keep_distance_and_lose_alignment(setup):
     np.testing.assert_array_equal(np.asarray(r.joints), np.asarray(c.joints))
 
 
-def test_per_template_selection_shares_attempts_round_robin():
-    """200 hypotheses of 4 templates, valid ones 78 / 8 / 5 / 1: pooled farthest-point
-    selection of 16 takes what the geometry gives; per template, each template with valid
-    hypotheses gets its share (5 / 5 / 5 / 1: the last has one valid hypothesis) and every pick
-    stays valid and distinct."""
+def _selection_case():
     rng = np.random.default_rng(0)
     H = 200
     R = jnp.tile(jnp.eye(3), (H, 1, 1))
@@ -108,13 +104,40 @@ def test_per_template_selection_shares_attempts_round_robin():
     template = jnp.asarray(rng.choice(4, size=H, p=[0.85, 0.1, 0.04, 0.01]))
     valid = jnp.asarray(rng.random(H) < 0.5)
     loss = jnp.asarray(rng.random(H), jnp.float32)
-    per_valid = [int(np.sum((np.asarray(template) == k) & np.asarray(valid))) for k in range(4)]
-    assert per_valid == [78, 8, 5, 1]
+    return R, trans, template, valid, loss
+
+
+def test_per_template_selection_gives_every_template_its_share():
+    """200 hypotheses of 4 templates (170 / 18 / 9 / 3), valid ones 78 / 8 / 5 / 1: pooled
+    farthest-point selection of 16 takes only valid ones; per template, every template gets
+    its 4, its valid hypotheses first, then rejected ones, as Dexonomy pads each template's run:
+    the last one all 3 it has (1 valid), the first the pick left over (5)."""
+    R, trans, template, valid, loss = _selection_case()
+    t, v = np.asarray(template), np.asarray(valid)
+    assert np.bincount(t, minlength=4).tolist() == [170, 18, 9, 3]
+    assert [int(np.sum((t == k) & v)) for k in range(4)] == [78, 8, 5, 1]
     sel = np.asarray(init.select(R, trans, valid, loss, 1.0, 16, template, 4))
-    assert len(set(sel.tolist())) == 16 and np.asarray(valid)[sel].all()
-    assert np.bincount(np.asarray(template)[sel], minlength=4).tolist() == [5, 5, 5, 1]
+    assert len(set(sel.tolist())) == 16
+    assert np.bincount(t[sel], minlength=4).tolist() == [5, 4, 4, 3]
+    assert [int(v[sel][t[sel] == k].sum()) for k in range(4)] == [5, 4, 4, 1]
     pooled = np.asarray(init.select(R, trans, valid, loss, 1.0, 16))
-    assert len(set(pooled.tolist())) == 16 and np.asarray(valid)[pooled].all()
+    assert len(set(pooled.tolist())) == 16 and v[pooled].all()
+
+
+def test_per_category_selection_balances_categories_then_templates():
+    """The same hypotheses, templates 0 and 1 of category 0, template 2 of category 1 and 3 of
+    category 2: the 18 attempts go round the categories, category 2 taking all 3 hypotheses it
+    has, categories 0 and 1 sharing the rest 8 / 7 (category 0's 4 / 4 between its two
+    templates)."""
+    R, trans, template, valid, loss = _selection_case()
+    t = np.asarray(template)
+    sel = np.asarray(init.select(R, trans, valid, loss, 1.0, 18, template, 4,
+                                 jnp.asarray([0, 0, 1, 2])))
+    assert len(set(sel.tolist())) == 18
+    assert np.bincount(t[sel], minlength=4).tolist() == [4, 4, 7, 3]
+    assert init.category_index(("power", "power", "precision", "intermediate"), 4).tolist() \
+        == [0, 0, 1, 2]
+    assert init.category_index((), 3).tolist() == [0, 0, 0]
 
 
 def test_selection_pool_keeps_the_lowest_residual_valid_hypotheses():

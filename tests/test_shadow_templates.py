@@ -158,11 +158,11 @@ def test_render_hand_pose_draws_the_pose_and_its_contacts(hand, templates, tmp_p
 
 
 @pytest.mark.parametrize("hand_name, templates, selection, count", [
-    ("shadow_right", "", "per_template", 19), ("allegro_right", "fingertip_4", "pooled", 5)])
+    ("shadow_right", "", "per_category", 19), ("allegro_right", "fingertip_4", "pooled", 5)])
 def test_auto_templates_and_selection_follow_the_hand(hand_name, templates, selection, count,
                                                       tmp_path):
     """run.templates=auto is the hand spec's `templates` (Shadow: all 19 types, type-aware, so
-    init.selection=auto gives each type its share; Allegro: the paper's 4-fingertip ones,
+    init.selection=auto gives each category, then each type, its share; Allegro: the paper's 4-fingertip ones,
     pooled), and the saved config names what ran."""
     from mjx_graspadmm.assets.procedural import builtin_object
     from mjx_graspadmm.config import load_config
@@ -177,7 +177,7 @@ def test_auto_templates_and_selection_follow_the_hand(hand_name, templates, sele
 
 def test_allegro_runs_type_aware_with_its_dexonomy_annotations(shared_data, tmp_path):
     """run.templates=<Dexonomy's Allegro folder>: its 11 types load (power, intermediate,
-    precision and a fingertip one), so init.selection=auto shares the attempts per type."""
+    precision and a fingertip one), so init.selection=auto shares the attempts per category."""
     from mjx_graspadmm.assets.procedural import builtin_object
     from mjx_graspadmm.config import load_config
     from mjx_graspadmm.pipeline import Pipeline
@@ -185,5 +185,5 @@ def test_allegro_runs_type_aware_with_its_dexonomy_annotations(shared_data, tmp_
     cfg = load_config(None, [f"run.templates={folder}", f"run.output={tmp_path / 'run'}",
                              "templates.bootstrap=false"])
     pipe = Pipeline(cfg, objects=[builtin_object("box")])
-    assert len(pipe.templates.names) == 11 and pipe.cfg.init.selection == "per_template"
+    assert len(pipe.templates.names) == 11 and pipe.cfg.init.selection == "per_category"
     assert {"power", "precision", "fingertip"} <= set(pipe.templates.categories)
