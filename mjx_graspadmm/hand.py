@@ -11,7 +11,9 @@
 * with ``--capsules``, ``<name>_capsules.xml``: every link's collision geometry replaced by a
   fitted capsule and the palm's by a box (:mod:`mjx_graspadmm.assets.capsule_fit`), MJX's fast
   path; the spec's ``validation_mjcf`` then names the original geometry, so validation judges
-  the real model; ``fit.json`` has each link's fitted-surface deviation;
+  the real model; ``fit.json`` has each link's fitted-surface deviation. Body pairs that
+  overlap at the open pose are excluded from colliding (:func:`rest_overlaps`; the original
+  then as ``<name>_collision.xml``);
 * ``<name>.yaml``, the draft spec (:mod:`mjx_graspadmm.assets.hand_draft`); its header lists
   every guess to check;
 * ``templates/fingertip_<k>_<aperture>.yaml``, fingertip grasps designed for the hand
@@ -66,7 +68,7 @@ def spec_text(draft, header: list[str]) -> str:
 
 
 def init(args) -> int:
-    from mjx_graspadmm.assets import capsule_fit, fingertip_design, hand_draft
+    from mjx_graspadmm.assets import fingertip_design, hand_draft
     from mjx_graspadmm.assets.link_geometry import hand_layout
     from mjx_graspadmm.grasp_io import reroot_mjcf
 
@@ -79,21 +81,15 @@ def init(args) -> int:
     palm = original.body(lay.palm).name
     base = xml
     if lay.above or lay.dropped_joints:
-        base = reroot_mjcf(xml, palm, out / f"{name}_rerooted.xml", remove_joints=lay.dropped_joints)
+        base = reroot_mjcf(xml, palm, out / f"{name}_rerooted.xml",
+                           remove_joints=lay.dropped_joints)
         print(f"re-rooted at {palm!r} (dropped bodies "
               f"{[original.body(b).name for b in lay.above]}, joints {list(lay.dropped_joints)})"
               f" -> {base}")
     model = _compile(base)
     run_xml, extra = base, {}
     if args.capsules:
-        lay2 = hand_layout(model, str(base))
-        fits = capsule_fit.fit_hand(model, lay2.palm, [lay2.palm] + [b for ch in lay2.chains
-                                                                     for b in ch])
-        run_xml = capsule_fit.write_fitted_mjcf(base, fits, out / f"{name}_capsules.xml")
-        report = capsule_fit.fit_report(fits)
-        (out / "fit.json").write_text(json.dumps(report, indent=2) + "\n")
-        print(capsule_fit.format_report(report))
-        extra["validation_mjcf"] = os.path.relpath(base, out)
+        run_xml, extra = fit_capsules(model, base, out, name)
         model = _compile(run_xml)
     draft = hand_draft.draft_spec(model, name, os.path.relpath(run_xml, out), str(run_xml),
                                   actuation_model=original)
@@ -116,6 +112,48 @@ def init(args) -> int:
     print(f"next: python -m mjx_graspadmm.hand check {spec_path}\n"
           f"      python -m mjx_graspadmm.run run.hand={spec_path}")
     return 0
+
+
+def fit_capsules(model: mujoco.MjModel, base: Path, out: Path, name: str) -> tuple[Path, dict]:
+    """``init --capsules``: the fitted model of ``base`` (compiled as ``model``) with its
+    open-pose overlaps excluded, ``fit.json``; returns (its path, the spec entries it adds)."""
+    from mjx_graspadmm.assets import capsule_fit
+    from mjx_graspadmm.assets.link_geometry import hand_layout
+
+    lay2 = hand_layout(model, str(base))
+    fits = capsule_fit.fit_hand(model, lay2.palm, [lay2.palm] + [b for ch in lay2.chains
+                                                                 for b in ch])
+    fitted = capsule_fit.write_fitted_mjcf(base, fits, out / f"{name}_capsules.xml")
+    real, artefacts = rest_overlaps(model, _compile(fitted), lay2)
+    if real:
+        print(f"excluded contacts between {sorted(real)} (they overlap at the open pose)")
+        base = capsule_fit.write_with_excludes(base, real, out / f"{name}_collision.xml")
+    if artefacts:
+        print(f"excluded contacts between {sorted(artefacts)} in the fitted model only "
+              "(its capsules overlap at the open pose, the original's geoms do not)")
+    run_xml = capsule_fit.write_fitted_mjcf(base, fits, fitted, excludes=real | artefacts)
+    report = capsule_fit.fit_report(fits)
+    report["excluded_pairs"] = sorted(map(list, real))
+    report["excluded_pairs_fitted_only"] = sorted(map(list, artefacts))
+    (out / "fit.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(capsule_fit.format_report(report))
+    return run_xml, {"validation_mjcf": os.path.relpath(base, out)}
+
+
+def rest_overlaps(original: mujoco.MjModel, fitted: mujoco.MjModel, layout):
+    """(pairs to exclude in both models, pairs to exclude in the fitted one only), body-name
+    pairs, sorted within each: bodies of one finger, or a finger and the palm, that overlap at
+    the open pose in the original are modelling overlaps no pose can clear (as the Menagerie
+    models exclude palm-finger pairs); any pair that overlaps only in the fitted model is an
+    artefact of the fit (a capsule's round end where a cylinder was flat)."""
+    from mjx_graspadmm.assets.capsule_fit import rest_contacts
+
+    palm = original.body(layout.palm).name
+    own = [{original.body(b).name for b in ch} | {palm} for ch in layout.chains]
+    found = {m: {tuple(sorted((a, b))) for a, b, _ in rest_contacts(m)}
+             for m in (original, fitted)}
+    real = {p for p in found[original] if any(set(p) <= chain for chain in own)}
+    return real, found[fitted] - found[original]
 
 
 def self_contacts(hand) -> list[tuple[str, str, float]]:
@@ -181,7 +219,7 @@ def check(args) -> int:
     ids = [model.body(b).id for b in hand.candidate_bodies]
     pts = np.array([data.xpos[i] + data.xmat[i].reshape(3, 3) @ p
                     for i, p in zip(ids, hand.candidate_points)])
-    render_hand_pose(hand, q, png, points=pts, by_group=True)
+    render_hand_pose(hand, q, png, points=pts, px=480, view=(-40.0, 50.0), by_group=True)
     print(f"wrote {png} (groups coloured, contact candidates green)")
     return 0
 

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from mjx_graspadmm.assets.geom_primitives import geom_spheres
-from mjx_graspadmm.assets.hands import PER_JOINT, Actuation, HandAsset
+from mjx_graspadmm.assets.hands import PER_JOINT, Actuation, HandAsset, freeze_inertias
 from mjx_graspadmm.config import SceneConfig
 
 MOCAP_BODY = "hand_mocap"
@@ -89,14 +89,7 @@ def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None,
     spec = mujoco.MjSpec.from_file(str(hand.mjcf_path))
     # Freeze every body's inertia as compiled from the full model: many hands (the Menagerie
     # ones) take their mass from the visual meshes removed below.
-    full = spec.compile()
-    for b in range(1, full.nbody):
-        body = spec.body(full.body(b).name)
-        body.explicitinertial = True
-        body.mass = float(full.body_mass[b])
-        body.ipos = full.body_ipos[b].copy()
-        body.iquat = full.body_iquat[b].copy()
-        body.inertia = full.body_inertia[b].copy()
+    freeze_inertias(spec)
     for geom in list(spec.geoms):
         if geom.contype == 0 and geom.conaffinity == 0:
             spec.delete(geom)

@@ -36,7 +36,9 @@ def leap(tmp_path_factory):
 def test_leap_init_writes_a_spec_that_loads_with_its_groups_and_candidates(leap):
     """The draft loads unedited: 4 fingers of 4 bodies + the palm, 16 joints in qpos order, one
     pad per fingertip and 6 palm points on the fitted model's surface (within the loader's 2 mm),
-    the original model named for validation, 3 fingertip templates (k = 2, 3, 4)."""
+    the original model named for validation (it overlaps nowhere at the open pose, so no copy
+    is needed), the fitted model with the 3 finger-base / middle-link overlaps its capsules
+    have at the open pose excluded, 3 fingertip templates (k = 2, 3, 4)."""
     hand = load_hand(spec=leap / "leap_hand.yaml")
     assert {g: len(b) for g, b in hand.groups.items()} == {"if": 4, "mf": 4, "rf": 4, "th": 4,
                                                           "palm": 1}
@@ -46,6 +48,9 @@ def test_leap_init_writes_a_spec_that_loads_with_its_groups_and_candidates(leap)
     assert (len(tips), len(palm)) == (4, 6)
     assert hand.mjcf_path.name == "leap_hand_capsules.xml"
     assert hand.validation_mjcf == LEAP.resolve()
+    orig = mujoco.MjModel.from_xml_path(str(LEAP))
+    fitted = mujoco.MjModel.from_xml_path(str(hand.mjcf_path))
+    assert hand_cli.self_contacts(hand) == [] and fitted.nexclude == orig.nexclude + 3
     assert sorted(p.stem for p in (leap / "templates").glob("*.yaml")) == [
         "fingertip_2_mid", "fingertip_3_mid", "fingertip_4_mid"]
 
@@ -69,6 +74,9 @@ def test_leap_capsule_model_keeps_kinematics_and_inertia_and_reports_its_fit(lea
     assert kinds.count(int(mujoco.mjtGeom.mjGEOM_BOX)) == 1
     report = json.loads((leap / "fit.json").read_text())
     assert len(report["links"]) == 17
+    assert report["excluded_pairs"] == []
+    assert report["excluded_pairs_fitted_only"] == [["if_bs", "if_md"], ["mf_bs", "mf_md"],
+                                                    ["rf_bs", "rf_md"]]
     assert report["mean_mm"] <= 3.0 and report["links"]["if_px"]["mean_mm"] <= 2.0
 
 

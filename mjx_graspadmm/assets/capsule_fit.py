@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 
 from mjx_graspadmm.assets.geom_primitives import (box_sdf, capsule_sdf, geom_frame, geom_mesh,
                                                   geom_sdf, is_collision_geom)
+from mjx_graspadmm.assets.hands import freeze_inertias
 
 SAMPLES_PER_BODY = 3000
 # Samples not at least this far outside every other geom of the same body are interior
@@ -185,20 +186,15 @@ def fit_hand(model: mujoco.MjModel, root: int, bodies) -> list[FittedGeom]:
     return [f for f in out if f is not None]
 
 
-def write_fitted_mjcf(mjcf: str | Path, fits: list[FittedGeom], out_path: str | Path) -> Path:
+def write_fitted_mjcf(mjcf: str | Path, fits: list[FittedGeom], out_path: str | Path,
+                      excludes=()) -> Path:
     """``mjcf`` with each fitted body's collision geoms replaced by its fitted geom
-    (``<body>_fit``, colliding like the geoms it replaces) and every body's inertia frozen as
-    the original compiles it. Mesh and texture paths are made absolute."""
+    (``<body>_fit``, colliding like the geoms it replaces), every body's inertia frozen as
+    the original compiles it and contacts excluded between the body pairs ``excludes``.
+    Mesh and texture paths are made absolute."""
     mjcf = Path(mjcf).resolve()
     spec = mujoco.MjSpec.from_file(str(mjcf))
-    full = spec.compile()
-    for b in range(1, full.nbody):
-        body = spec.body(full.body(b).name)
-        body.explicitinertial = True
-        body.mass = float(full.body_mass[b])
-        body.ipos = full.body_ipos[b].copy()
-        body.iquat = full.body_iquat[b].copy()
-        body.inertia = full.body_inertia[b].copy()
+    full = freeze_inertias(spec)
     for f in fits:
         bid = full.body(f.body).id
         geoms = [g for g in np.nonzero(full.geom_bodyid == bid)[0] if is_collision_geom(full, g)]
@@ -211,6 +207,20 @@ def write_fitted_mjcf(mjcf: str | Path, fits: list[FittedGeom], out_path: str | 
         size = [f.size[0], f.size[1], 0.0] if f.kind == "capsule" else list(f.size)
         spec.body(f.body).add_geom(name=f"{f.body}_fit", type=kind, size=size, pos=f.pos,
                                    quat=f.quat, rgba=[0.85, 0.55, 0.2, 0.5], **kept)
+    return _write(spec, mjcf, out_path, excludes)
+
+
+def write_with_excludes(mjcf: str | Path, excludes, out_path: str | Path) -> Path:
+    """A copy of ``mjcf`` with contacts excluded between the body pairs ``excludes``."""
+    mjcf = Path(mjcf).resolve()
+    return _write(mujoco.MjSpec.from_file(str(mjcf)), mjcf, out_path, excludes)
+
+
+def _write(spec: mujoco.MjSpec, mjcf: Path, out_path, excludes) -> Path:
+    have = {frozenset((e.bodyname1, e.bodyname2)) for e in spec.excludes}
+    for b1, b2 in excludes:
+        if frozenset((b1, b2)) not in have:
+            spec.add_exclude(bodyname1=b1, bodyname2=b2)
     spec.meshdir = str((mjcf.parent / (spec.meshdir or "")).resolve())
     spec.texturedir = str((mjcf.parent / (spec.texturedir or "")).resolve())
     spec.compile()
@@ -218,6 +228,23 @@ def write_fitted_mjcf(mjcf: str | Path, fits: list[FittedGeom], out_path: str | 
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(spec.to_xml())
     return out
+
+
+def rest_contacts(model: mujoco.MjModel) -> list[tuple[str, str, float]]:
+    """(body, body, depth m) of the hand's own bodies that penetrate each other at the open
+    pose (every joint at 0, clipped to its range): modelling overlaps, such as the LEAP hand's
+    finger bases reaching into their middle links, which no pose can clear."""
+    from mjx_graspadmm.assets.hand_draft import open_pose
+
+    data = mujoco.MjData(model)
+    data.qpos[:] = open_pose(model)
+    mujoco.mj_forward(model, data)
+    out = {}
+    for c in data.contact[:data.ncon]:
+        if c.dist < 0:
+            pair = tuple(model.body(model.geom_bodyid[g]).name for g in c.geom)
+            out[pair] = max(out.get(pair, 0.0), float(-c.dist))
+    return [(a, b, d) for (a, b), d in out.items()]
 
 
 def _spec_geom(spec: mujoco.MjSpec, full: mujoco.MjModel, g: int):

@@ -371,9 +371,9 @@ def _hand_on(spec_path: Path, mjcf_path: Path) -> HandAsset:
 
 def validation_hand(hand: HandAsset, mjcf: str | Path = "") -> HandAsset:
     """The hand whose collision geometry validation judges on (``validate.hand_mjcf``):
-    for "", the spec's ``validation_mjcf`` or else ``hand`` itself; otherwise its spec on ``mjcf``, which must have the same joints (order
-    included) and the spec's bodies. Its contact candidates are not checked against that model
-    (validation does not use them)."""
+    for "", the spec's ``validation_mjcf`` or else ``hand`` itself; otherwise its spec on
+    ``mjcf``, which must have the same joints (order included) and the spec's bodies. Its
+    contact candidates are not checked against that model (validation does not use them)."""
     if not str(mjcf):
         if hand.validation_mjcf is None:
             return hand
@@ -387,6 +387,21 @@ def validation_hand(hand: HandAsset, mjcf: str | Path = "") -> HandAsset:
         raise HandError(f"validate.hand_mjcf {mjcf}: its joints or bodies differ from the hand "
                         f"{hand.name}'s ({hand.mjcf_path})")
     return other
+
+
+def freeze_inertias(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compile ``spec`` and fix every body's mass and inertia to what that compile gives, so
+    removing or replacing geoms afterwards keeps the dynamics (the Menagerie hands take their
+    mass from their meshes). Returns the compiled model."""
+    full = spec.compile()
+    for b in range(1, full.nbody):
+        body = spec.body(full.body(b).name)
+        body.explicitinertial = True
+        body.mass = float(full.body_mass[b])
+        body.ipos = full.body_ipos[b].copy()
+        body.iquat = full.body_iquat[b].copy()
+        body.inertia = full.body_inertia[b].copy()
+    return full
 
 
 def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
