@@ -76,8 +76,8 @@ def init(args) -> int:
     original = _compile(xml)
     name = args.name or default_name(xml)
     out = Path(args.out or name).resolve()
-    (out / "templates").mkdir(parents=True, exist_ok=True)
     lay = hand_layout(original, str(xml))
+    (out / "templates").mkdir(parents=True, exist_ok=True)
     palm = original.body(lay.palm).name
     base = xml
     if lay.above or lay.dropped_joints:

@@ -140,3 +140,23 @@ def test_menagerie_drafts(folder, groups, couplings, tmp_path):
     assert draft.thumb == "th"
     if folder == "shadow_hand":
         assert hand.root_body == "rh_palm" and hand.num_joints == 22
+
+
+def test_init_names_bad_input(tmp_path, capsys):
+    """A missing MJCF, one that does not compile and one with no fingers (a single jointed
+    chain) stop ``hand init`` with exit code 2 and a message naming the file and the problem,
+    before anything is written."""
+    one_chain = tmp_path / "arm.xml"
+    one_chain.write_text("""<mujoco><worldbody><body name="base"><geom size="0.01"/>
+      <body name="link"><joint name="j" range="-1 1"/><geom size="0.01"/></body>
+      </body></worldbody></mujoco>""")
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body></mujoco>")
+    for xml, message in ((tmp_path / "nope.xml", "file not found"),
+                         (broken, "does not compile"),
+                         (one_chain, "no body has two or more jointed child chains")):
+        out = tmp_path / f"out_{xml.stem}"
+        assert hand_cli.main(["init", str(xml), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert str(xml) in err and message in err
+        assert not out.exists()
