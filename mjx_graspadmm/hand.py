@@ -157,19 +157,10 @@ def rest_overlaps(original: mujoco.MjModel, fitted: mujoco.MjModel, layout):
 
 
 def self_contacts(hand) -> list[tuple[str, str, float]]:
-    """(body, body, depth m) of the hand's penetrating self-contacts at the open pose."""
-    from mjx_graspadmm.assets.hand_draft import open_pose
+    """(body, body, deepest m) of the hand's self-penetrating body pairs at the open pose."""
+    from mjx_graspadmm.assets.capsule_fit import rest_contacts
 
-    model = hand.model()
-    data = mujoco.MjData(model)
-    data.qpos[:] = open_pose(model)
-    mujoco.mj_forward(model, data)
-    out = []
-    for c in data.contact[:data.ncon]:
-        if c.dist < 0:
-            b1, b2 = (model.body(model.geom_bodyid[g]).name for g in c.geom)
-            out.append((b1, b2, float(-c.dist)))
-    return out
+    return rest_contacts(hand.model())
 
 
 def mjx_step_rate(hand, worlds: int, repeats: int = 3) -> float:
