@@ -16,7 +16,7 @@ models) and ``<hand>.excluded_pairs_fitted_only``, ``<hand>.templates_written``,
 ``<hand>`` one of ``allegro_right`` (built-in), ``leap_hand``, ``allegro_menagerie``,
 ``shadow_menagerie``.
 
-    python bench/onboarding.py [--data ../shared/data] [--worlds 4096]
+    python bench/onboarding.py [--data ../shared/data] [--worlds 4096] [--primitives mixed]
 """
 
 from __future__ import annotations
@@ -47,6 +47,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"))
     ap.add_argument("--worlds", type=int, default=4096)
     ap.add_argument("--apertures", default="mid")
+    ap.add_argument("--primitives", choices=("capsule", "mixed"), default="capsule",
+                    help="the fit of hand init (figures of mixed under <hand>_mixed.*)")
     args = ap.parse_args(argv)
     backend = jax.default_backend()
     tag = "gpu" if backend == "gpu" else "cpu"
@@ -61,7 +63,10 @@ def main(argv=None) -> dict:
             continue
         out = tmp / name
         hand_cli.main(["init", str(xml), "--out", str(out), "--name", name, "--capsules",
-                       "--apertures", args.apertures, "--design-starts", "4"])
+                       "--primitives", args.primitives, "--apertures", args.apertures,
+                       "--design-starts", "4"])
+        spec = out / f"{name}.yaml"
+        name += "" if args.primitives == "capsule" else f"_{args.primitives}"
         fit = json.loads((out / "fit.json").read_text())
         figures.update({f"{name}.fit_max_mm": fit["max_mm"], f"{name}.fit_mean_mm": fit["mean_mm"],
                         f"{name}.fit_back_mean_mm": fit["back_mean_mm"],
@@ -69,7 +74,7 @@ def main(argv=None) -> dict:
                         f"{name}.excluded_pairs_fitted_only":
                             len(fit["excluded_pairs_fitted_only"]),
                         f"{name}.templates_written": len(list((out / "templates").glob("*.yaml")))})
-        rate = hand_cli.mjx_step_rate(load_hand(spec=out / f"{name}.yaml"), args.worlds)
+        rate = hand_cli.mjx_step_rate(load_hand(spec=spec), args.worlds)
         figures[f"{tag}.{name}.mjx_world_steps_per_s"] = round(rate, 1)
         figures[f"{tag}.{name}.mjx_rate_vs_allegro"] = round(rate / base, 3)
     figures[f"{tag}.worlds"] = args.worlds

@@ -1,7 +1,7 @@
 """Onboarding a hand from its MJCF alone.
 
     python -m mjx_graspadmm.hand init HAND.xml [--out DIR] [--name NAME] [--capsules]
-        [--apertures small,mid,large,xlarge,xxlarge]
+        [--primitives capsule|mixed] [--apertures small,mid,large,xlarge,xxlarge]
     python -m mjx_graspadmm.hand check HAND.yaml [--mjcf HAND.xml] [--png OUT.png] [--worlds N]
 
 ``init`` writes into ``DIR`` (default ``./<name>``):
@@ -10,7 +10,8 @@
   the palm's subtree alone, wrist joints dropped, as the peers do;
 * with ``--capsules``, ``<name>_capsules.xml``: every link's collision geometry replaced by a
   fitted capsule and the palm's by a box (:mod:`mjx_graspadmm.assets.capsule_fit`), MJX's fast
-  path; the spec's ``validation_mjcf`` then names the original geometry, so validation judges
+  path, or with ``--primitives mixed`` by up to two capsules or boxes per link, whichever lie
+  closer (for hands built from boxes); the spec's ``validation_mjcf`` then names the original geometry, so validation judges
   the real model; ``fit.json`` has each link's fitted-surface deviation. Body pairs that
   overlap at the open pose are excluded from colliding (:func:`rest_overlaps`; the original
   then as ``<name>_collision.xml``);
@@ -89,7 +90,7 @@ def init(args) -> int:
     model = _compile(base)
     run_xml, extra = base, {}
     if args.capsules:
-        run_xml, extra = fit_capsules(model, base, out, name)
+        run_xml, extra = fit_capsules(model, base, out, name, args.primitives)
         model = _compile(run_xml)
     draft = hand_draft.draft_spec(model, name, os.path.relpath(run_xml, out), str(run_xml),
                                   actuation_model=original)
@@ -114,7 +115,8 @@ def init(args) -> int:
     return 0
 
 
-def fit_capsules(model: mujoco.MjModel, base: Path, out: Path, name: str) -> tuple[Path, dict]:
+def fit_capsules(model: mujoco.MjModel, base: Path, out: Path, name: str,
+                 primitives: str = "capsule") -> tuple[Path, dict]:
     """``init --capsules``: the fitted model of ``base`` (compiled as ``model``) with its
     open-pose overlaps excluded, ``fit.json``; returns (its path, the spec entries it adds)."""
     from mjx_graspadmm.assets import capsule_fit
@@ -122,7 +124,7 @@ def fit_capsules(model: mujoco.MjModel, base: Path, out: Path, name: str) -> tup
 
     lay2 = hand_layout(model, str(base))
     fits = capsule_fit.fit_hand(model, lay2.palm, [lay2.palm] + [b for ch in lay2.chains
-                                                                 for b in ch])
+                                                                 for b in ch], primitives)
     fitted = capsule_fit.write_fitted_mjcf(base, fits, out / f"{name}_capsules.xml")
     real, artefacts = rest_overlaps(model, _compile(fitted), lay2)
     if real:
@@ -224,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="")
     p.add_argument("--name", default="")
     p.add_argument("--capsules", action="store_true", help="fit an MJX-friendly collision model")
+    p.add_argument("--primitives", choices=("capsule", "mixed"), default="capsule",
+                   help="with --capsules: one capsule per link (box palm), or up to two "
+                   "capsules or boxes per link, whichever fits")
     p.add_argument("--apertures", default="", help="comma-separated subset of "
                    "small,mid,large,xlarge,xxlarge (default: all)")
     p.add_argument("--design-starts", type=int, default=12,

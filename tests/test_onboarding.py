@@ -81,6 +81,32 @@ def test_leap_capsule_model_keeps_kinematics_and_inertia_and_reports_its_fit(lea
 
 
 @needs_leap
+def test_mixed_fit_follows_leap_boxes_and_dexonomy_keypoints():
+    """``--primitives mixed`` on three LEAP links: the servo housing (one box in the original)
+    matched exactly (mean < 0.05 mm), the middle link's 5-box bracket within 1 mm mean by two
+    primitives (measured 0.73 mm; one capsule 3.27), the distal link within 1.6 mm (1.42;
+    one capsule 2.20). Dexonomy's own LEAP fingertip keypoint (its keypoint.yaml, a point on
+    the pad in the same body frame) lies within 1 mm of the mixed fit (0.84 mm) and over 3 mm
+    from the single capsule (3.82 mm)."""
+    from mjx_graspadmm.assets import capsule_fit
+
+    model = mujoco.MjModel.from_xml_path(str(LEAP))
+    fits = {n: capsule_fit.fit_body(model, model.body(n).id, False, "mixed")
+            for n in ("if_px", "if_md", "if_ds")}
+    assert fits["if_px"].kinds == "box" and fits["if_px"].mean_mm < 0.05
+    assert len(fits["if_md"].geoms) == 2 and fits["if_md"].mean_mm <= 1.0
+    assert fits["if_ds"].mean_mm <= 1.6
+    keypoint = HANDS.parent / "templates" / "dexonomy" / "leap" / "keypoint.yaml"
+    if keypoint.is_file():
+        import yaml
+
+        pad = np.asarray(yaml.safe_load(keypoint.read_text())["if_ds"][0][:3])[None]
+        capsule = capsule_fit.fit_body(model, model.body("if_ds").id, False, "capsule")
+        assert abs(capsule_fit.union_sdf(fits["if_ds"].geoms, pad)[0]) < 1e-3
+        assert abs(capsule_fit.union_sdf(capsule.geoms, pad)[0]) > 3e-3
+
+
+@needs_leap
 def test_leap_check_and_a_four_attempt_run(leap, tmp_path):
     """``hand check`` passes and draws its picture; a 4-attempt run on the built-in sphere
     refines on the capsules, validates on the original LEAP geometry and records a verdict for
