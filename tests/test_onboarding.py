@@ -107,6 +107,25 @@ def test_mixed_fit_follows_leap_boxes_and_dexonomy_keypoints():
 
 
 @needs_leap
+def test_dexonomy_leap_templates_load_for_the_onboarded_hand(leap):
+    """Dexonomy's own LEAP annotations (raw_anno/, keypoint.yaml; ``run.templates=<folder>``)
+    load for the spec ``init`` wrote, with no body-name map: Dexonomy names the Menagerie's
+    bodies. 3 templates: two four-finger fingertip grasps and 4_Adducted_Thumb (power, palm
+    included)."""
+    from mjx_graspadmm.assets.templates import load_templates
+
+    folder = HANDS.parent / "templates" / "dexonomy" / "leap"
+    if not folder.is_dir():
+        pytest.skip("Dexonomy LEAP templates absent")
+    hand = load_hand(spec=leap / "leap_hand.yaml")
+    got = {t.name: (t.category, tuple(t.required_groups)) for t in load_templates(hand, folder)}
+    assert got == {
+        "dexonomy_4_Adducted_Thumb": ("power", ("if", "mf", "rf", "th", "palm")),
+        "dexonomy_fingertip_large": ("fingertip", ("if", "mf", "rf", "th")),
+        "dexonomy_fingertip_mid": ("fingertip", ("if", "mf", "rf", "th"))}
+
+
+@needs_leap
 def test_leap_check_and_a_four_attempt_run(leap, tmp_path):
     """``hand check`` passes and draws its picture; a 4-attempt run on the built-in sphere
     refines on the capsules, validates on the original LEAP geometry and records a verdict for
