@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 import yaml
 
-from mjx_graspadmm.assets.hands import HandError, load_hand
+from mjx_graspadmm.assets.hands import HandError, compile_mjcf, load_hand
 
 GENERIC_STEMS = ("right_hand", "left_hand", "hand", "model", "scene", "scene_right",
                  "scene_left")
@@ -50,15 +50,6 @@ def default_name(xml: Path) -> str:
     if xml.stem in GENERIC_STEMS:
         return xml.resolve().parent.name + ("_left" if "left" in xml.stem else "")
     return xml.stem
-
-
-def _compile(xml: Path) -> mujoco.MjModel:
-    if not xml.is_file():
-        raise HandError(f"hand MJCF {xml}: file not found")
-    try:
-        return mujoco.MjModel.from_xml_path(str(xml))
-    except Exception as exc:
-        raise HandError(f"hand MJCF {xml}: does not compile ({exc})") from exc
 
 
 def spec_text(draft, header: list[str]) -> str:
@@ -74,7 +65,7 @@ def init(args) -> int:
     from mjx_graspadmm.grasp_io import reroot_mjcf
 
     xml = Path(args.mjcf).resolve()
-    original = _compile(xml)
+    original = compile_mjcf(xml)
     name = args.name or default_name(xml)
     out = Path(args.out or name).resolve()
     lay = hand_layout(original, str(xml))
@@ -87,11 +78,11 @@ def init(args) -> int:
         print(f"re-rooted at {palm!r} (dropped bodies "
               f"{[original.body(b).name for b in lay.above]}, joints {list(lay.dropped_joints)})"
               f" -> {base}")
-    model = _compile(base)
+    model = compile_mjcf(base)
     run_xml, extra = base, {}
     if args.capsules:
         run_xml, extra = fit_capsules(model, base, out, name, args.primitives)
-        model = _compile(run_xml)
+        model = compile_mjcf(run_xml)
     draft = hand_draft.draft_spec(model, name, os.path.relpath(run_xml, out), str(run_xml),
                                   actuation_model=original)
     draft.spec.update({"templates": "fingertip", "template_dir": "templates", **extra})
@@ -126,7 +117,7 @@ def fit_capsules(model: mujoco.MjModel, base: Path, out: Path, name: str,
     fits = capsule_fit.fit_hand(model, lay2.palm, [lay2.palm] + [b for ch in lay2.chains
                                                                  for b in ch], primitives)
     fitted = capsule_fit.write_fitted_mjcf(base, fits, out / f"{name}_capsules.xml")
-    real, artefacts = rest_overlaps(model, _compile(fitted), lay2)
+    real, artefacts = rest_overlaps(model, compile_mjcf(fitted), lay2)
     if real:
         print(f"excluded contacts between {sorted(real)} (they overlap at the open pose)")
         base = capsule_fit.write_with_excludes(base, real, out / f"{name}_collision.xml")

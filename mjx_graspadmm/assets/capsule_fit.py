@@ -297,8 +297,9 @@ def fit_hand(model: mujoco.MjModel, root: int, bodies,
 def write_fitted_mjcf(mjcf: str | Path, fits: list[FittedLink], out_path: str | Path,
                       excludes=()) -> Path:
     """``mjcf`` with each fitted body's collision geoms replaced by its fitted geoms
-    (``<body>_fit``, ``<body>_fit1``, colliding like the geoms they replace), every body's inertia frozen as
-    the original compiles it and contacts excluded between the body pairs ``excludes``.
+    (``<body>_fit``, ``<body>_fit1``, colliding like the geoms they replace), every body's
+    inertia frozen as the original compiles it and contacts excluded between the body pairs
+    ``excludes``.
     Mesh and texture paths are made absolute."""
     mjcf = Path(mjcf).resolve()
     spec = mujoco.MjSpec.from_file(str(mjcf))

@@ -186,9 +186,11 @@ def _need(raw: dict, key: str, spec_path: Path):
     return raw[key]
 
 
-def _compile_mjcf(mjcf_path: Path, spec_path: Path) -> mujoco.MjModel:
+def compile_mjcf(mjcf_path: Path, spec_path: Path | None = None) -> mujoco.MjModel:
+    """The compiled hand MJCF, or a :class:`HandError` naming the file (and the spec naming it)."""
     if not mjcf_path.is_file():
-        raise HandError(f"hand MJCF {mjcf_path}: file not found (from spec {spec_path})")
+        where = f" (from spec {spec_path})" if spec_path else ""
+        raise HandError(f"hand MJCF {mjcf_path}: file not found{where}")
     try:
         return mujoco.MjModel.from_xml_path(str(mjcf_path))
     except Exception as exc:  # mujoco raises ValueError with the parser message
@@ -315,7 +317,7 @@ def load_hand(hand: str | None = None, *, mjcf: str | Path | None = None,
     if mjcf is None:
         mjcf = spec_path.parent / str(_need(raw, "mjcf", spec_path))
     mjcf_path = Path(mjcf).resolve()
-    model = _compile_mjcf(mjcf_path, spec_path)
+    model = compile_mjcf(mjcf_path, spec_path)
 
     where = f"hand spec {spec_path} (MJCF {mjcf_path.name})"
     body_ids = {model.body(i).name: i for i in range(1, model.nbody)}
