@@ -11,8 +11,8 @@
 * with ``--capsules``, ``<name>_capsules.xml``: every link's collision geometry replaced by a
   fitted capsule and the palm's by a box (:mod:`mjx_graspadmm.assets.capsule_fit`), MJX's fast
   path, or with ``--primitives mixed`` by up to two capsules or boxes per link, whichever lie
-  closer (for hands built from boxes); the spec's ``validation_mjcf`` then names the original geometry, so validation judges
-  the real model; ``fit.json`` has each link's fitted-surface deviation. Body pairs that
+  closer (for hands built from boxes); the spec's ``validation_mjcf`` then names the original
+  geometry, so validation judges the real model; ``fit.json`` has each link's fitted-surface deviation. Body pairs that
   overlap at the open pose are excluded from colliding (:func:`rest_overlaps`; the original
   then as ``<name>_collision.xml``);
 * ``<name>.yaml``, the draft spec (:mod:`mjx_graspadmm.assets.hand_draft`); its header lists

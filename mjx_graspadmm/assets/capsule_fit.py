@@ -250,7 +250,8 @@ def fit_report(fits: list[FittedLink]) -> dict:
                       "max_mm": f.max_mm, "mean_mm": f.mean_mm, "back_max_mm": f.back_max_mm,
                       "back_mean_mm": f.back_mean_mm} for f in fits}
     return {"links": links,
-            "geoms": {k: sum(g.kind == k for f in fits for g in f.geoms) for k in ("capsule", "box")},
+            "geoms": {k: sum(g.kind == k for f in fits for g in f.geoms)
+                      for k in ("capsule", "box")},
             "max_mm": max(f.max_mm for f in fits),
             "mean_mm": round(float(np.mean([f.mean_mm for f in fits])), 3),
             "back_max_mm": max(f.back_max_mm for f in fits),
