@@ -50,7 +50,6 @@ MIXED_MAX_GEOMS = 2
 MIXED_TOLERANCE_MM = 1.0
 CAPSULE_PREFERENCE = 0.8
 LLOYD_ROUNDS = 5
-PRIMITIVES = ("capsule", "mixed")
 
 
 @dataclasses.dataclass(frozen=True)
