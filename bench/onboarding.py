@@ -33,6 +33,7 @@ import jax  # noqa: E402
 
 from bench.common import write_results  # noqa: E402
 from mjx_graspadmm import hand as hand_cli  # noqa: E402
+from mjx_graspadmm.assets.capsule_fit import PRIMITIVES  # noqa: E402
 from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -47,7 +48,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"))
     ap.add_argument("--worlds", type=int, default=4096)
     ap.add_argument("--apertures", default="mid")
-    ap.add_argument("--primitives", choices=("capsule", "mixed"), default="capsule",
+    ap.add_argument("--primitives", choices=PRIMITIVES, default="capsule",
                     help="the fit of hand init (figures of mixed under <hand>_mixed.*)")
     args = ap.parse_args(argv)
     backend = jax.default_backend()

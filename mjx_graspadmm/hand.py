@@ -12,9 +12,9 @@
   fitted capsule and the palm's by a box (:mod:`mjx_graspadmm.assets.capsule_fit`), MJX's fast
   path, or with ``--primitives mixed`` by up to two capsules or boxes per link, whichever lie
   closer (for hands built from boxes); the spec's ``validation_mjcf`` then names the original
-  geometry, so validation judges the real model; ``fit.json`` has each link's fitted-surface deviation. Body pairs that
-  overlap at the open pose are excluded from colliding (:func:`rest_overlaps`; the original
-  then as ``<name>_collision.xml``);
+  geometry, so validation judges the real model; ``fit.json`` has each link's fitted-surface
+  deviation. Body pairs that overlap at the open pose are excluded from colliding
+  (:func:`rest_overlaps`; the original then as ``<name>_collision.xml``);
 * ``<name>.yaml``, the draft spec (:mod:`mjx_graspadmm.assets.hand_draft`); its header lists
   every guess to check;
 * ``templates/fingertip_<k>_<aperture>.yaml``, fingertip grasps designed for the hand
@@ -39,6 +39,7 @@ import mujoco
 import numpy as np
 import yaml
 
+from mjx_graspadmm.assets.capsule_fit import PRIMITIVES
 from mjx_graspadmm.assets.hands import HandError, compile_mjcf, load_hand
 
 GENERIC_STEMS = ("right_hand", "left_hand", "hand", "model", "scene", "scene_right",
@@ -217,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="")
     p.add_argument("--name", default="")
     p.add_argument("--capsules", action="store_true", help="fit an MJX-friendly collision model")
-    p.add_argument("--primitives", choices=("capsule", "mixed"), default="capsule",
+    p.add_argument("--primitives", choices=PRIMITIVES, default="capsule",
                    help="with --capsules: one capsule per link (box palm), or up to two "
                    "capsules or boxes per link, whichever fits")
     p.add_argument("--apertures", default="", help="comma-separated subset of "

@@ -50,6 +50,7 @@ MIXED_MAX_GEOMS = 2
 MIXED_TOLERANCE_MM = 1.0
 CAPSULE_PREFERENCE = 0.8
 LLOYD_ROUNDS = 5
+PRIMITIVES = ("capsule", "mixed")      # the fits of ``hand init --primitives``
 
 
 @dataclasses.dataclass(frozen=True)
@@ -277,14 +278,15 @@ def fit_body(model: mujoco.MjModel, body: int, is_root: bool,
     if primitives == "capsule":
         geoms = (box_primitive(pts, refine=False) if is_root else capsule_primitive(pts),)
         return _report(model, body, geoms, pts)
-    best = None
+    best, best_mean = None, np.inf
     for k in range(1, MIXED_MAX_GEOMS + 1):
-        fit = _report(model, body, fit_primitives(pts, k, ("capsule", "box")), pts)
-        if best is None or fit.mean_mm < best.mean_mm:
-            best = fit
-        if best.mean_mm <= MIXED_TOLERANCE_MM:
+        geoms = fit_primitives(pts, k, ("capsule", "box"))
+        mean = _mm(union_sdf(geoms, pts))[1]      # as the report rounds it
+        if mean < best_mean:
+            best, best_mean = geoms, mean
+        if best_mean <= MIXED_TOLERANCE_MM:
             break
-    return best
+    return _report(model, body, best, pts)
 
 
 def fit_hand(model: mujoco.MjModel, root: int, bodies,
