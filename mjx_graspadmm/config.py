@@ -273,6 +273,10 @@ class ValidateConfig:
     check_every: int = 50
     # Clarabel re-checks JAX QP values within [threshold / band, threshold * band].
     borderline_band: float = 3.0
+    # The QP contact forces f* the squeeze pose is built from: "clarabel" (the interior-point
+    # solution, as Dexonomy's filter: forces spread over the contacts) or "jax" (the batched
+    # projected-gradient solution that decided e).
+    squeeze_forces: str = "clarabel"
     # Contacts (padded) fed to the QP; the nearest ones are kept when a grasp has more.
     max_qp_contacts: int = 24
     # External grasps (peer files): only penetration deeper than this (m) is rejected before

@@ -117,6 +117,7 @@ RULES: dict[str, Any] = {
     "validate.approach_waypoints": "int_pos", "validate.check_every": "int_pos",
     "validate.approach": _choice("path", "straight"),
     "validate.borderline_band": "ge1", "validate.max_qp_contacts": "int_pos",
+    "validate.squeeze_forces": _choice("clarabel", "jax"),
     "validate.hand_mjcf": "text",
     "validate.external_max_penetration": "nonneg",
     "run.objects": (lambda v: bool(v.strip()), "a non-empty string"),

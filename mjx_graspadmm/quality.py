@@ -346,8 +346,11 @@ def filter_metric(points, normals, mask, center, cfg, x0=None, w_ext=None, mu=No
 
 # --------------------------------------------------------------------------- reference
 
-def grasp_matrix_np(points, normals, center, mu, mu_t, num_edges):
-    """float64 numpy twin of :func:`grasp_matrix` (same conventions), for the reference."""
+def grasp_matrix_np(points, normals, center, mu, mu_t, num_edges, torsional_pair=False):
+    """float64 numpy twin of :func:`grasp_matrix` (same conventions), for the reference.
+    ``torsional_pair``: the two torsional generators also at ``mu_t = 0`` (pure normal force
+    then), as Dexonomy's QP always builds its 6 generators per contact; e is the same, but the
+    interior-point solution (the centre of the optimal set) depends on the generators."""
     n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     s = np.where(n[:, 2] >= 0, 1.0, -1.0)
     a = -1.0 / (s + n[:, 2])
@@ -359,7 +362,7 @@ def grasp_matrix_np(points, normals, center, mu, mu_t, num_edges):
                            + np.sin(ang)[None, :, None] * c[:, None])
     r = (points - center)[:, None, :]
     gens = [np.concatenate([f, np.cross(np.broadcast_to(r, f.shape), f)], -1)]
-    if mu_t > 0:
+    if mu_t > 0 or torsional_pair:
         tn = np.cross(r[:, 0], n)
         gens.append(np.stack([np.concatenate([n, tn + mu_t * n], -1),
                               np.concatenate([n, tn - mu_t * n], -1)], 1))
@@ -367,12 +370,14 @@ def grasp_matrix_np(points, normals, center, mu, mu_t, num_edges):
 
 
 def reference_metric(points, normals, center, mu, mu_t, lb, num_edges: int = 4, w_ext=None,
-                     tol: float = 1e-12):
+                     tol: float = 1e-12, torsional_pair: bool = False):
     """Float64 CPU reference by Clarabel (interior point); real contacts only, no mask.
 
     Builds ``min 1/2 x^T (2 A^T A) x + (2 A^T w)^T x`` s.t. the constraints of the module
     docstring, with ``A`` the 6 x (m K) grasp matrix in float64.  Returns ``(e, x)`` with
     e a float and x (m, K) numpy arrays.  Raises RuntimeError if Clarabel fails.
+    ``tol``: Clarabel's gap and feasibility tolerances (its default is 1e-8);
+    ``torsional_pair``: see :func:`grasp_matrix_np`.
     """
     import clarabel
     from scipy import sparse
@@ -380,7 +385,8 @@ def reference_metric(points, normals, center, mu, mu_t, lb, num_edges: int = 4, 
     points = np.asarray(points, np.float64)
     normals = np.asarray(normals, np.float64)
     center = np.asarray(center, np.float64)
-    G = grasp_matrix_np(points, normals, center, float(mu), float(mu_t), num_edges)
+    G = grasp_matrix_np(points, normals, center, float(mu), float(mu_t), num_edges,
+                        torsional_pair)
     m, K, _ = G.shape
     N = m * K
     A = G.reshape(N, 6).T

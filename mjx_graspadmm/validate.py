@@ -25,6 +25,10 @@ Per grasp, in order (the first failing stage ends it and names itself in ``Verdi
     Clarabel reference, which decides.
 ``pregrasp`` / ``disturbance``
     squeeze pose, pregrasp waypoints, six-disturbance test: :mod:`mjx_graspadmm.disturbance`.
+    The squeeze presses with the QP's contact forces f*; by default (``squeeze_forces``)
+    Clarabel's, solved as Dexonomy's filter does, since f* is not unique and the solver's
+    choice decides how hard each finger presses (on 26 real object-sizes 43 of the 67 ADMM
+    grasps that slipped with the projected-gradient f* hold with Clarabel's).
 ``validate_error``
     the simulation worker process died on this grasp twice (:mod:`mjx_graspadmm.validate_pool`).
 
@@ -288,8 +292,6 @@ class Validator:
     # ------------------------------------------------------------------ stage 2: QP
     def _qp(self, probes: list[Probe]) -> list[tuple[float, np.ndarray, bool]]:
         """(e, contact forces (m, 3) into the object, decided_by_reference) per probe."""
-        from mjx_graspadmm import quality
-
         qc = self.cfg.quality
         out = [None] * len(probes)
         if not probes:
@@ -308,20 +310,42 @@ class Validator:
         e, forces = _jax_filter_metric(P, N, mask, self.com, qc)
         thr = qc.filter_threshold
         band = self.vcfg.borderline_band
+        clarabel_forces = self.vcfg.squeeze_forces == "clarabel"
         for b, pr in enumerate(probes):
             k = len(keep[b])
             eb, fb, ref = float(e[b]), forces[b, :k], False
             if thr / band <= eb <= thr * band or not np.isfinite(eb):
                 try:
-                    er, x = quality.reference_metric(P[b, :k], N[b, :k], self.com, qc.filter_mu,
-                                                     qc.filter_mu_t, qc.filter_lb, qc.num_edges)
-                    G = quality.grasp_matrix_np(P[b, :k], N[b, :k], self.com, qc.filter_mu,
-                                                qc.filter_mu_t, qc.num_edges)
-                    eb, fb, ref = er, np.einsum("mkj,mk->mj", G[..., :3], x), True
+                    eb, fb = self._clarabel(P[b, :k], N[b, :k])
+                    ref = True
+                except RuntimeError:
+                    pass
+            if clarabel_forces and eb <= thr:
+                try:
+                    fb = self._clarabel(P[b, :k], N[b, :k], squeeze=True)[1]
                 except RuntimeError:
                     pass
             out[b] = (eb, fb, ref, keep[b])
         return out
+
+    def _clarabel(self, points, normals, squeeze=False) -> tuple[float, np.ndarray]:
+        """Clarabel's (e, contact forces (m, 3)); raises RuntimeError if it fails.
+
+        ``squeeze``: the forces the squeeze is built from, solved as Dexonomy's filter solves
+        them (6 generators per contact, the torsional pair kept at mu_t = 0; Clarabel's
+        default tolerance 1e-8). The interior point ends at the centre of the optimal set, so
+        the forces spread over every contact that can carry them, where projected gradient
+        stops at whichever optimum it reaches first, often a two-finger pinch with the other
+        fingers idle. Otherwise the float64 reference of e (tolerance 1e-12)."""
+        from mjx_graspadmm import quality
+
+        qc = self.cfg.quality
+        extra = dict(tol=1e-8, torsional_pair=True) if squeeze else {}
+        er, x = quality.reference_metric(points, normals, self.com, qc.filter_mu,
+                                         qc.filter_mu_t, qc.filter_lb, qc.num_edges, **extra)
+        G = quality.grasp_matrix_np(points, normals, self.com, qc.filter_mu, qc.filter_mu_t,
+                                    qc.num_edges, squeeze)
+        return er, np.einsum("mkj,mk->mj", G[..., :3], x)
 
     # ------------------------------------------------------------------ stage 3 per grasp
     def simulate_one(self, grasps: Grasps, i: int, v: Verdict, pr: Probe, qp) -> Verdict:

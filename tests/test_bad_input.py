@@ -120,6 +120,7 @@ validate.approach_waypoints        0
 validate.approach                  curved
 validate.check_every               0
 validate.borderline_band           0.5
+validate.squeeze_forces            cvxpy
 validate.max_qp_contacts           0
 validate.external_max_penetration  -1
 run.objects                        ''

@@ -72,10 +72,21 @@ def _box_grasp(hand, extra_thickness=0.0):
     return [box], Grasps(root_pos=(-Rb.T @ c)[None], root_quat=quat[None], joints=joints[None])
 
 
+def _jax_squeeze() -> Config:
+    """The box pinch's config: the squeeze from the projected-gradient QP forces. With
+    Clarabel's (the default), about 4x larger here, this two-point pinch, which resists a
+    turn about the line through its pads by torsional friction alone, rotates 15.9 deg under
+    +x (> 15: fails); real multi-finger grasps gain from them (test_squeeze_from_clarabel_forces).
+    """
+    cfg = Config()
+    return dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate,
+                                                                 squeeze_forces="jax"))
+
+
 @pytest.fixture(scope="module")
 def box_case(hand):
     pieces, grasps = _box_grasp(hand)
-    return Validator(hand, pieces, np.zeros(3), Config()), grasps
+    return Validator(hand, pieces, np.zeros(3), _jax_squeeze()), grasps
 
 
 def test_box_pinch_passes_all_six_directions(box_case):
@@ -103,7 +114,7 @@ def test_straight_approach_is_the_peer_files_drive(box_case, hand):
     grasp: the same end state (displacement and rotation equal to 1e-12) as validating the grasp
     with that one pregrasp pose given, as a DexGraspBench file holds it."""
     val, grasps = box_case
-    cfg = Config()
+    cfg = _jax_squeeze()
     cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate, approach="straight"))
     pieces, _ = _box_grasp(hand)
     straight = Validator(hand, pieces, np.zeros(3), cfg)
@@ -132,7 +143,7 @@ def test_box_pinch_moved_away_fails(box_case):
 
 def test_penetrating_grasp_rejected(hand):
     pieces, grasps = _box_grasp(hand, extra_thickness=GAP + 0.003)  # 3 mm into each pad
-    val = Validator(hand, pieces, np.zeros(3), Config())
+    val = Validator(hand, pieces, np.zeros(3), _jax_squeeze())
     (v,) = val.validate(grasps, required_groups=["ff", "th"], workers=1)
     assert not v.passed and v.stage == "penetration"
     assert v.ho_penetration_m == pytest.approx(0.003, abs=5e-4)
@@ -145,6 +156,47 @@ def test_joint_limits_and_required_groups(box_case, hand):
     assert v.stage == "joint_limits" and "ffj0" in v.detail
     (v,) = val.validate(grasps, required_groups=["ff", "th", "mf"], workers=1)
     assert v.stage == "contact" and "mf" in v.detail
+
+
+# Three ADMM grasps on ContactDB's duck at 0.20 m (fingertip_4_xlarge; GPU quality run at
+# ffebdac) that held with the squeeze built from Clarabel's contact forces and slipped
+# (+y, -y, -y) with the projected-gradient forces that decided e: object frame, root position,
+# root quaternion (wxyz), the 16 Allegro joints.
+DUCK_020 = [
+    ([0.11033, -0.058145, 0.152795], [0.567196, -0.312418, 0.501692, 0.573576],
+     [0.37007, 0.79456, 0.12253, 0.42299, 0.37007, 0.79178, 0.37417, 0.07368, 0.23431, 1.09077,
+      -0.03904, 0.52834, 1.2961, 0.16632, 0.07789, 0.15849]),
+    ([0.02213, 0.049035, 0.166], [0.628494, 0.181525, 0.519429, -0.549762],
+     [0.16302, 0.80705, 0.08044, 0.38689, 0.36711, 0.7631, 0.39751, 0.13938, 0.31571, 1.07203,
+      -0.04535, 0.50684, 1.23925, 0.13014, 0.04089, 0.14276]),
+    ([0.022998, 0.04608, 0.167666], [0.624289, 0.184376, 0.530082, -0.543398],
+     [0.1611, 0.80459, 0.08897, 0.38907, 0.36186, 0.76412, 0.40421, 0.15057, 0.31894, 1.08121,
+      -0.04839, 0.50522, 1.2377, 0.13, 0.04397, 0.14198]),
+]
+
+
+def test_squeeze_from_clarabel_forces(shared_data, hand):
+    """The squeeze presses with Clarabel's contact forces (validate.squeeze_forces=clarabel,
+    as Dexonomy's filter): the interior point spreads them over the contacts, where projected
+    gradient stops at a pinch with fingers idle. On the three duck grasps the verdict moves
+    from slipping to holding (measured 0 -> 3 of 3; on the 26 object-sizes of that GPU run,
+    ADMM GSR 57.2 -> 66.8 %, re-validated on the CPU); e and the filters are unchanged."""
+    from mjx_graspadmm.assets.objects import load_object
+
+    duck = load_object(shared_data / "objects/contactdb/duck", Config().objects).scaled(0.2)
+    root_pos, root_quat, joints = (np.array(a) for a in zip(*DUCK_020))
+    grasps = Grasps(root_pos, root_quat / np.linalg.norm(root_quat, axis=1, keepdims=True),
+                    joints)
+    held = {}
+    for forces in ("jax", "clarabel"):
+        cfg = Config()
+        cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate,
+                                                                    squeeze_forces=forces))
+        val = Validator(hand, duck.pieces, duck.center_of_mass, cfg)
+        verdicts = val.validate(grasps, required_groups=["ff", "mf", "rf", "th"], workers=1)
+        assert all(v.metric <= 1e-3 for v in verdicts), [v.detail for v in verdicts]
+        held[forces] = sum(v.passed for v in verdicts)
+    assert held["jax"] <= 1 and held["clarabel"] >= 2, held
 
 
 def test_object_frame_conversion():
