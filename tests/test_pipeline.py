@@ -384,3 +384,28 @@ def test_bench_validate_survivors_reproduces_the_runs_verdicts(ref):
     for val, grasps, req, stages in units:
         got = [v.stage for v in val.validate(grasps, required_groups=req, workers=1)]
         assert got == [str(s) for s in stages]
+
+
+def test_bench_revalidate_replays_the_runs_verdicts(ref, tmp_path):
+    """``bench/revalidate.py`` validates a run's saved attempts again: with the run's own
+    settings every one of the 32 attempts keeps its stage (stopped before the validation:
+    kept; the rest validated again, deterministic), and the records keep their format;
+    ``squeeze_forces=jax`` changes at most the squeeze-decided verdicts (the filters and QP
+    stages stay)."""
+    from bench import revalidate
+    from mjx_graspadmm import schema
+
+    recs = [r for p in ds.find_units(ref) for r in schema.unit_records(ds.load_unit(p))]
+    assert len(recs) == 32
+    pipe = make_pipeline(tmp_path / "unused")
+    objects = {o.name: o for o in pipe.load_objects()}
+    again = revalidate.revalidate(pipe, objects, {"admm": recs}, workers=1, log=lambda s: None)
+    assert [r["stage"] for r in again["admm"]] == [r["stage"] for r in recs]
+    assert all(sorted(a) == sorted(b) for a, b in zip(again["admm"], recs))
+    jax = make_pipeline(tmp_path / "unused2", ["validate.squeeze_forces=jax"])
+    other = revalidate.revalidate(jax, objects, {"admm": recs}, workers=1, log=lambda s: None)
+    squeezed = {"ok", "disturbance"}
+    assert all(a["stage"] == b["stage"] or {a["stage"], b["stage"]} <= squeezed
+               for a, b in zip(other["admm"], recs))
+    s = revalidate.summary(recs, again["admm"])
+    assert s["changed"] == 0 and s["gsr_after"] == s["gsr_before"]
