@@ -25,10 +25,7 @@ Per grasp, in order (the first failing stage ends it and names itself in ``Verdi
     Clarabel reference, which decides.
 ``pregrasp`` / ``disturbance``
     squeeze pose, pregrasp waypoints, six-disturbance test: :mod:`mjx_graspadmm.disturbance`.
-    The squeeze presses with the QP's contact forces f*; by default (``squeeze_forces``)
-    Clarabel's, solved as Dexonomy's filter does, since f* is not unique and the solver's
-    choice decides how hard each finger presses (on 26 real object-sizes 43 of the 67 ADMM
-    grasps that slipped with the projected-gradient f* hold with Clarabel's).
+    The squeeze presses with the QP's contact forces f* (:mod:`mjx_graspadmm.validate_qp`).
 ``validate_error``
     the simulation worker process died on this grasp twice (:mod:`mjx_graspadmm.validate_pool`).
 
@@ -54,7 +51,7 @@ from typing import Optional, Sequence
 import mujoco
 import numpy as np
 
-from mjx_graspadmm import disturbance
+from mjx_graspadmm import disturbance, validate_qp
 from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.config import Config
 from mjx_graspadmm.scene import build_evaluation_scene, build_optimisation_scene
@@ -290,62 +287,11 @@ class Validator:
         return v, pr
 
     # ------------------------------------------------------------------ stage 2: QP
-    def _qp(self, probes: list[Probe]) -> list[tuple[float, np.ndarray, bool]]:
-        """(e, contact forces (m, 3) into the object, decided_by_reference) per probe."""
-        qc = self.cfg.quality
-        out = [None] * len(probes)
-        if not probes:
-            return out
-        M = self.vcfg.max_qp_contacts
-        B = len(probes)
-        P = np.zeros((B, M, 3))
-        N = np.tile([0.0, 0.0, 1.0], (B, M, 1))
-        mask = np.zeros((B, M), bool)
-        keep = []
-        for b, pr in enumerate(probes):
-            order = np.argsort(pr.dists)[:M]
-            keep.append(order)
-            k = len(order)
-            P[b, :k] = pr.points[order]; N[b, :k] = pr.normals[order]; mask[b, :k] = True
-        e, forces = _jax_filter_metric(P, N, mask, self.com, qc)
-        thr = qc.filter_threshold
-        band = self.vcfg.borderline_band
-        clarabel_forces = self.vcfg.squeeze_forces == "clarabel"
-        for b, pr in enumerate(probes):
-            k = len(keep[b])
-            eb, fb, ref = float(e[b]), forces[b, :k], False
-            if thr / band <= eb <= thr * band or not np.isfinite(eb):
-                try:
-                    eb, fb = self._clarabel(P[b, :k], N[b, :k])
-                    ref = True
-                except RuntimeError:
-                    pass
-            if clarabel_forces and eb <= thr:
-                try:
-                    fb = self._clarabel(P[b, :k], N[b, :k], squeeze=True)[1]
-                except RuntimeError:
-                    pass
-            out[b] = (eb, fb, ref, keep[b])
-        return out
-
-    def _clarabel(self, points, normals, squeeze=False) -> tuple[float, np.ndarray]:
-        """Clarabel's (e, contact forces (m, 3)); raises RuntimeError if it fails.
-
-        ``squeeze``: the forces the squeeze is built from, solved as Dexonomy's filter solves
-        them (6 generators per contact, the torsional pair kept at mu_t = 0; Clarabel's
-        default tolerance 1e-8). The interior point ends at the centre of the optimal set, so
-        the forces spread over every contact that can carry them, where projected gradient
-        stops at whichever optimum it reaches first, often a two-finger pinch with the other
-        fingers idle. Otherwise the float64 reference of e (tolerance 1e-12)."""
-        from mjx_graspadmm import quality
-
-        qc = self.cfg.quality
-        extra = dict(tol=1e-8, torsional_pair=True) if squeeze else {}
-        er, x = quality.reference_metric(points, normals, self.com, qc.filter_mu,
-                                         qc.filter_mu_t, qc.filter_lb, qc.num_edges, **extra)
-        G = quality.grasp_matrix_np(points, normals, self.com, qc.filter_mu, qc.filter_mu_t,
-                                    qc.num_edges, squeeze)
-        return er, np.einsum("mkj,mk->mj", G[..., :3], x)
+    def _qp(self, probes: list[Probe]) -> list[tuple]:
+        """(e, contact forces (m, 3) into the object, decided_by_reference, the contacts used)
+        per probe: :func:`mjx_graspadmm.validate_qp.post_filter_qp`."""
+        return validate_qp.post_filter_qp([(pr.points, pr.normals, pr.dists) for pr in probes],
+                                          self.com, self.cfg)
 
     # ------------------------------------------------------------------ stage 3 per grasp
     def simulate_one(self, grasps: Grasps, i: int, v: Verdict, pr: Probe, qp) -> Verdict:
@@ -442,33 +388,3 @@ class Validator:
         for (i, *_), v in zip(jobs, sims):
             stage1[i] = (v, None)
         return [v for v, _ in stage1]
-
-
-_JAX_FNS: dict = {}
-
-
-def _jax_filter_metric(P, N, mask, com, qc):
-    """Batched post-filter QP: (e (B,), contact forces (B, M, 3)) as numpy."""
-    import jax
-    import jax.numpy as jnp
-    from mjx_graspadmm import quality
-
-    key = (qc, P.shape[1])
-    fn = _JAX_FNS.get(key)
-    if fn is None:
-        def one(p, n, msk, c):
-            e, x, _ = quality.filter_metric(p, n, msk, c, qc)
-            G = quality.grasp_matrix(p, n, c, qc.filter_mu, qc.filter_mu_t, qc.num_edges)
-            f = jnp.einsum("mkj,mk->mj", G[..., :3], x)
-            return e, f
-        fn = jax.jit(jax.vmap(one))
-        _JAX_FNS[key] = fn
-    B = P.shape[0]
-    pad = 1 << max(0, int(np.ceil(np.log2(max(B, 1)))))  # few distinct batch shapes
-    def padded(a, fill):
-        out = np.broadcast_to(fill, (pad,) + a.shape[1:]).copy()
-        out[:B] = a
-        return out
-    e, f = fn(jnp.asarray(padded(P, 0.0)), jnp.asarray(padded(N, np.array([0.0, 0.0, 1.0]))),
-              jnp.asarray(padded(mask, False)), jnp.asarray(np.tile(com, (pad, 1))))
-    return np.asarray(e)[:B], np.asarray(f)[:B]
