@@ -80,7 +80,9 @@ def main(argv=None) -> dict:
         figures[f"{tag}.{name}.mjx_rate_vs_allegro"] = round(rate / base, 3)
     figures[f"{tag}.worlds"] = args.worlds
     print(json.dumps(figures, indent=2))
-    print("wrote", write_results("onboarding", tag, figures, backend))
+    # the command, commit and date of a mixed run are kept apart from the capsule run's
+    prefix = tag if args.primitives == "capsule" else f"{tag}.{args.primitives}"
+    print("wrote", write_results("onboarding", prefix, figures, backend))
     return figures
 
 

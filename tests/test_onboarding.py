@@ -32,6 +32,34 @@ def leap(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def leap_mixed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("leap_mixed")
+    assert hand_cli.main(["init", str(LEAP), "--out", str(out), "--capsules", "--primitives",
+                          "mixed", "--apertures", "mid", "--design-starts", "2"]) == 0
+    return out
+
+
+@needs_leap
+def test_leap_mixed_fit_is_within_2_mm_and_loads(leap_mixed):
+    """``init --capsules --primitives mixed`` on the whole hand: the hand-mean deviation of the
+    original surface from the fit at most 2 mm (measured 1.14 mm; one capsule per link 2.61),
+    10 capsules and 19 boxes, no overlap of fitted links at the open pose, and the spec loads
+    unedited with its groups and candidates (4 fingers of 4 bodies + the palm, a pad per
+    fingertip, 6 palm points)."""
+    report = json.loads((leap_mixed / "fit.json").read_text())
+    assert report["mean_mm"] <= 2.0 and len(report["links"]) == 17
+    assert report["geoms"] == {"capsule": 10, "box": 19}
+    assert report["excluded_pairs_fitted_only"] == []
+    hand = load_hand(spec=leap_mixed / "leap_hand.yaml")
+    assert {g: len(b) for g, b in hand.groups.items()} == {"if": 4, "mf": 4, "rf": 4, "th": 4,
+                                                          "palm": 1}
+    tips = [c for c in hand.candidate_names if c.endswith("_tip_pad")]
+    palm = [c for c in hand.candidate_names if c.startswith("palm_")]
+    assert (len(tips), len(palm)) == (4, 6)
+    assert hand_cli.self_contacts(hand) == []
+
+
 @needs_leap
 def test_leap_init_writes_a_spec_that_loads_with_its_groups_and_candidates(leap):
     """The draft loads unedited: 4 fingers of 4 bodies + the palm, 16 joints in qpos order, one
@@ -126,10 +154,12 @@ def test_dexonomy_leap_templates_load_for_the_onboarded_hand(leap):
 
 
 @needs_leap
-def test_leap_check_and_a_four_attempt_run(leap, tmp_path):
-    """``hand check`` passes and draws its picture; a 4-attempt run on the built-in sphere
-    refines on the capsules, validates on the original LEAP geometry and records a verdict for
-    every attempt."""
+def test_leap_check_and_a_four_attempt_run(leap_mixed, tmp_path):
+    """init -> check -> run on the mixed fit: ``hand check`` passes and draws its picture; a
+    4-attempt run on the built-in sphere refines on the fitted capsules and boxes, validates on
+    the original LEAP geometry and records a verdict for every attempt (about 4.5 min on 2
+    cores; 3 min on the one-capsule fit)."""
+    leap = leap_mixed
     from mjx_graspadmm import dataset as ds
     from mjx_graspadmm.assets.procedural import builtin_object
     from mjx_graspadmm.config import load_config
