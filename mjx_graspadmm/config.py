@@ -183,6 +183,12 @@ class InitConfig:
     # of lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen and
     # draws its 10 final ones from them by farthest points); 0 = every valid hypothesis.
     selection_pool: float = 4.0
+    # The rejected hypotheses that fill the attempts when too few pass the filters: "random"
+    # (hypothesis order: random surface points) or "best" (farthest points among the
+    # max(selection_pool, 1) x attempts of lowest alignment loss, as Dexonomy's filters each
+    # keep at least their best half). Measured equal on the CPU (70 / 96 both on 6
+    # object-sizes where 63 of the 96 attempts are fill-ins: the refinement rescues either).
+    fill: str = "random"
 
 
 @dataclass(frozen=True)

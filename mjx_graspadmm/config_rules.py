@@ -96,7 +96,7 @@ RULES: dict[str, Any] = {
     "init.qp_mu": "nonneg", "init.qp_mu_t": "nonneg",
     "init.qp_iterations": "int_pos", "init.selection": _choice("auto", "pooled", "per_template",
                                                               "per_category"),
-    "init.selection_pool": "nonneg",
+    "init.selection_pool": "nonneg", "init.fill": _choice("best", "random"),
     "admm.mode": _choice(*_ADMM_MODES), "admm.iterations": "int_pos", "admm.rho": "rho",
     "admm.step_size": "pos", "admm.substeps": "int_pos", "admm.spring_k": "pos",
     "admm.spring_update": _choice("substep", "step"),

@@ -304,10 +304,12 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
 
 
 def select(R, trans, valid, loss, size, count: int, template=None, num_templates: int = 1,
-           category=None):
+           category=None, backup=None):
     """Step 4: ``count`` hypothesis indices, farthest-point selection over (root position /
     size, 0.1 * rotation) among the valid ones from the lowest-loss valid one, then rejected
-    hypotheses for any remaining slots.
+    hypotheses for any remaining slots: farthest points among ``backup`` (H,) first (the
+    rejected ones of lowest loss, :func:`backup_pool`: Dexonomy's filters each keep at least
+    their best half), then in hypothesis order.
 
     With ``template`` (H,) given, the picks go round-robin over the templates (each pick from a
     template with the fewest picks so far: the farthest of its valid hypotheses, or, when it has
@@ -320,11 +322,13 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     Pooled, the templates that align most easily take most of the attempts (2-finger pinches
     took 83 % of them on the shared objects), yet sharing measured 8.8 GSR points lower on 4
     shared objects with the fingertip templates (``bench/RESULTS.md``), so pooled is their
-    default. The rejected fill-ins come in hypothesis order (random surface points), not by
-    loss: ``-1e30 - loss`` rounds to ``-1e30`` in float32; kept, as every measured figure."""
+    default. Without ``backup`` the rejected fill-ins come in hypothesis order (random surface
+    points), not by loss: ``-1e30 - loss`` rounds to ``-1e30`` in float32 (``init.fill``)."""
     H = R.shape[0]
     feat = jnp.concatenate([trans / size, 0.1 * R.reshape(H, 9)], axis=1)
-    first = jnp.argmin(jnp.where(valid, loss, jnp.inf))
+    backup = jnp.zeros(H, bool) if backup is None else backup & ~valid
+    first = jnp.where(jnp.any(valid), jnp.argmin(jnp.where(valid, loss, jnp.inf)),
+                      jnp.argmin(jnp.where(backup, loss, jnp.inf)))
     tmpl = jnp.zeros(H, jnp.int32) if template is None else template.astype(jnp.int32)
     T = 1 if template is None else num_templates
     cat = jnp.zeros(T, jnp.int32) if category is None else jnp.asarray(category, jnp.int32)
@@ -348,9 +352,10 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
             fewest = jnp.min(jnp.where(t_ok, taken, big))
             in_turn = left & (t_ok & (taken == fewest))[tmpl]
         open_ = in_turn & valid
-        score = jnp.where(open_, mind, -jnp.inf)
+        spare = in_turn & backup
+        score = jnp.where(open_, mind, jnp.where(spare & ~jnp.any(open_), mind, -jnp.inf))
         fallback = jnp.where(in_turn, -loss, -jnp.inf) - 1e30
-        pick = jnp.argmax(jnp.where(jnp.any(open_), score, fallback))
+        pick = jnp.argmax(jnp.where(jnp.any(open_ | spare), score, fallback))
         taken = taken + one_hot[pick]                                 # (T,) picks so far
         return (mind, chosen_mask.at[pick].set(True), pick, taken), pick
 
@@ -358,6 +363,14 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
     _, picks = jax.lax.scan(fps, (jnp.full(H, jnp.inf), init_mask, first, one_hot[first]), None,
                             length=count - 1)
     return jnp.concatenate([first[None], picks])
+
+
+def backup_pool(valid, loss, size: int):
+    """(H,) the ``size`` rejected hypotheses of lowest alignment loss (none for ``size`` 0)."""
+    if size <= 0:
+        return jnp.zeros_like(valid)
+    order = jnp.argsort(jnp.where(valid, jnp.inf, loss))
+    return ~valid & jnp.zeros_like(valid).at[order[:size]].set(True)
 
 
 def selection_pool(valid, metric, loss, size: int, template=None, num_templates: int = 1):
@@ -396,8 +409,10 @@ def initialise(tensors, frames: TemplateFrames, surface_points, surface_normals,
     s = screen(tensors, frames, R, trans, slot, center, cfg, qcfg)
     pool = selection_pool(s["valid"], s["metric"], s["loss"], round(cfg.selection_pool * N),
                           t_idx if balanced else None, T)
+    backup = (backup_pool(s["valid"], s["loss"], round(max(cfg.selection_pool, 1.0) * N))
+              if cfg.fill == "best" else None)
     sel = select(R, trans, pool, s["loss"], tensors.scale, N, t_idx if balanced else None, T,
-                 frames.category if cfg.selection == "per_category" else None)
+                 frames.category if cfg.selection == "per_category" else None, backup)
     k_sel = slot[sel]
     return Candidates(
         root_pos=trans[sel], root_quat=rotations.mat_to_quat(R[sel]),

@@ -80,6 +80,7 @@ init.qp_mu_t                       -0.001
 init.qp_iterations                 0
 init.selection                     balanced
 init.selection_pool                -1
+init.fill                          worst
 admm.mode                          magic
 admm.iterations                    0
 admm.rho                           -1

@@ -162,6 +162,41 @@ def test_selection_pool_keeps_the_lowest_residual_valid_hypotheses():
     np.testing.assert_array_equal(np.asarray(everything), valid)
 
 
+def test_rejected_fill_ins_are_the_lowest_loss_ones_spread_out():
+    """200 hypotheses, 3 valid: 16 attempts take the 3 valid ones, then 13 of the backup pool
+    (the 40 rejected ones of lowest loss, ``init.fill=best``), not hypotheses in index order
+    (``random``, the float32 fallback); and with none valid the first pick is the lowest-loss
+    rejected one. The 13 are spread: their smallest pairwise distance is at least that of the 13
+    lowest-loss ones (farthest points, not a clump)."""
+    rng = np.random.default_rng(3)
+    H = 200
+    valid = np.zeros(H, bool)
+    valid[[5, 50, 150]] = True
+    loss = rng.random(H).astype(np.float32)
+    R = jnp.tile(jnp.eye(3), (H, 1, 1))
+    trans = jnp.asarray(rng.normal(size=(H, 3)), jnp.float32)
+    backup = np.asarray(init.backup_pool(jnp.asarray(valid), jnp.asarray(loss), 40))
+    rejected = np.flatnonzero(~valid)
+    assert set(np.flatnonzero(backup)) == set(rejected[np.argsort(loss[rejected])[:40]])
+    sel = np.asarray(init.select(R, trans, jnp.asarray(valid), jnp.asarray(loss), 1.0, 16,
+                                 backup=jnp.asarray(backup)))
+    assert len(set(sel.tolist())) == 16 and set(sel[:3]) <= {5, 50, 150}
+    assert valid[sel].sum() == 3 and backup[sel].sum() == 13
+    old = np.asarray(init.select(R, trans, jnp.asarray(valid), jnp.asarray(loss), 1.0, 16))
+    assert backup[old].sum() < 13
+
+    def spread(idx):
+        p = np.asarray(trans)[idx]
+        d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+        return d[np.triu_indices(len(idx), 1)].min()
+
+    fill = sel[~valid[sel]]
+    assert spread(fill) >= spread(rejected[np.argsort(loss[rejected])[:13]])
+    none = np.asarray(init.select(R, trans, jnp.zeros(H, bool), jnp.asarray(loss), 1.0, 4,
+                                  backup=jnp.asarray(backup | valid)))
+    assert none[0] == int(np.argmin(loss)) and (backup | valid)[none].all()
+
+
 def test_per_template_pool_takes_each_templates_lowest_residuals():
     """Per template, a pool of 20 over 4 templates is the 5 valid hypotheses of lowest residual
     of each template (all of a template's valid ones when it has fewer), not the 20 lowest
