@@ -166,7 +166,8 @@ def run_methods(pipe, objects, names, params, frictions=None, inits=None, log=pr
         done = sum(len(r) for r in records.values()) // M
         log(f"{u.obj.name} size {u.size}: " + ", ".join(
             f"{n} {sum(r['passed'] for r in records[n][-A:])}/{A}" for n in names)
-            + f"  ({done // A}/{len(units)} object-sizes, {time.time() - t_wall:.0f} s)")
+            + f"  ({done // A}/{len(units) + len(done_units)} object-sizes, "
+            f"{time.time() - t_wall:.0f} s)")
         if on_unit is not None:
             on_unit(records, seconds, time.time() - t_wall)
 
