@@ -352,10 +352,10 @@ def select(R, trans, valid, loss, size, count: int, template=None, num_templates
             fewest = jnp.min(jnp.where(t_ok, taken, big))
             in_turn = left & (t_ok & (taken == fewest))[tmpl]
         open_ = in_turn & valid
-        spare = in_turn & backup
-        score = jnp.where(open_, mind, jnp.where(spare & ~jnp.any(open_), mind, -jnp.inf))
+        tier = jnp.where(jnp.any(open_), open_, in_turn & backup)  # valid first, then backup
+        score = jnp.where(tier, mind, -jnp.inf)
         fallback = jnp.where(in_turn, -loss, -jnp.inf) - 1e30
-        pick = jnp.argmax(jnp.where(jnp.any(open_ | spare), score, fallback))
+        pick = jnp.argmax(jnp.where(jnp.any(tier), score, fallback))
         taken = taken + one_hot[pick]                                 # (T,) picks so far
         return (mind, chosen_mask.at[pick].set(True), pick, taken), pick
 
