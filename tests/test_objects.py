@@ -202,3 +202,41 @@ def test_refinement_surface_follows_fat_pieces(obj_cfg):
     assert np.allclose(np.abs(sv).max(0), (np.abs(corners).max(0) + UNION_SEAM) * 0.1,
                        atol=1e-6)
     assert same.scaled(0.1).surface()[0] is not None
+
+
+def _can_hull(radius=0.04, height=0.03, rim=0.004, segments=32, rings=4):
+    """Vertices of a can (a YCB tuna can's shape): a 32-gon prism (``rings=0``), or with rims
+    rounded by ``rings`` steps, where many facets meet at each rim vertex."""
+    pts = []
+    for k in range(rings + 1):
+        a = 0.5 * np.pi * k / max(rings, 1)      # rim profile: a quarter circle of radius rim
+        r, z = (radius - rim + rim * np.cos(a), height / 2 - rim + rim * np.sin(a)) if rings \
+            else (radius, height / 2)
+        for t in np.linspace(0, 2 * np.pi, segments, endpoint=False):
+            pts += [(r * np.cos(t), r * np.sin(t), z), (r * np.cos(t), r * np.sin(t), -z)]
+    return np.array(pts)
+
+
+@pytest.mark.parametrize("shape", ["box", "prism", "can"])
+def test_inflated_hull_moves_every_face_by_the_distance(shape):
+    """``inflate_hull(p, 1 mm)``: 2,000 points sampled on the hull (trimesh) lie 1 mm +- 0.06 mm
+    inside the inflated hull's boundary for 98 % of them and never more than 1.3 mm (box and
+    prism: all exactly 1 mm, three planes at every vertex); the vertex count is unchanged. The
+    former mean-normal offset moved the prism's faces by up to 3.8 mm (median 1.7 mm: the
+    triangles of the 32-gon cap outweighed the side), as it did the YCB cans' pieces."""
+    from scipy.spatial import ConvexHull
+
+    from mjx_graspadmm.assets.pieces import inflate_hull
+
+    pts = {"box": lambda: np.asarray(trimesh.creation.box((0.1, 0.06, 0.04)).vertices),
+           "prism": lambda: _can_hull(rings=0), "can": _can_hull}[shape]()
+    hull = ConvexHull(pts)
+    fat = inflate_hull(pts, 1e-3)
+    assert len(fat) == len(hull.vertices)
+    eq = ConvexHull(fat).equations
+    surf, _ = trimesh.sample.sample_surface(trimesh.Trimesh(pts, hull.simplices), 2000, seed=0)
+    gap = -np.max(surf @ eq[:, :3].T + eq[:, 3], axis=1)
+    lo, hi = np.percentile(gap, [1, 99])
+    assert 0.94e-3 <= lo and hi <= 1.06e-3 and gap.max() <= 1.3e-3, (lo, hi, gap.max())
+    if shape != "can":
+        assert np.abs(gap - 1e-3).max() < 1e-9, np.abs(gap - 1e-3).max()

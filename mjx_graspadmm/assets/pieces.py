@@ -149,13 +149,20 @@ def piece_mesh_deviation(tensors: MeshTensors, pieces: Sequence[np.ndarray],
 
 
 def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
-    """Hull vertices moved out so every face plane moves out by at least ``distance`` (m).
+    """Hull vertices moved out so that every face plane moves out by ``distance`` (m).
 
     MJX rejects geom margins on meshes; inflating the collision hulls by the contact distance
     plays the margin's part: the soft contact settles ``distance`` outside the true piece, so the
     small penetration a soft contact needs stays outside the object of the CPU validation.
-    Each hull vertex moves along the mean normal of its faces, scaled so that its least-aligned
-    face still moves by ``distance`` (capped at 4x, for needle-sharp vertices).
+    Each hull vertex moves by the least-squares solution ``delta`` of ``n_f . delta = distance``
+    over the distinct face planes ``f`` it lies on (exact where three planes meet; the minimum-
+    norm solution along an edge of two), capped at 4x ``distance`` for needle-sharp vertices.
+    The vertex count is unchanged (an exact mitred offset splits every vertex of more than three
+    planes: 3-4x the vertices). A mean face normal scaled for the least-aligned face, as before,
+    moved the faces of rounded box edges by up to 3.7 mm for 1 mm on the YCB cans (median
+    1.5 mm), so fingers resting on the inflated hull missed the 2 mm contact tolerance of the
+    validation; the least-squares offset keeps 98 % of the surface within 1.00 +- 0.05 mm
+    (``tests/test_objects.py``).
     """
     pts = np.asarray(vertices, np.float64)
     if distance <= 0:
@@ -164,12 +171,21 @@ def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
     normals = hull.equations[:, :3]
     out = []
     for v in hull.vertices:
-        faces = np.nonzero(np.any(hull.simplices == v, axis=1))[0]
-        n = normals[faces].sum(0)
-        n /= np.linalg.norm(n)
-        cos = float(np.clip((normals[faces] @ n).min(), 0.25, 1.0))
-        out.append(pts[v] + n * distance / cos)
+        planes = _distinct(normals[np.nonzero(np.any(hull.simplices == v, axis=1))[0]])
+        delta = np.linalg.lstsq(planes, np.full(len(planes), distance), rcond=1e-3)[0]
+        size = np.linalg.norm(delta)
+        out.append(pts[v] + delta * min(1.0, 4.0 * distance / max(size, 1e-300)))
     return np.asarray(out)
+
+
+def _distinct(normals: np.ndarray, cos: float = 1.0 - 1e-9) -> np.ndarray:
+    """The unit ``normals`` (k, 3) with near-duplicates (the triangles of one facet) dropped,
+    so a facet counts once however it is triangulated."""
+    keep = []
+    for n in normals:
+        if not any(float(n @ k) > cos for k in keep):
+            keep.append(n)
+    return np.asarray(keep)
 
 
 # Pieces are grown by this much (normalised units; 0.1 mm at 0.1 m) before their union, so
