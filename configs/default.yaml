@@ -43,7 +43,7 @@ scene:
   mjx_self_collision_links: 3
 
 init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, align_lr: 0.01, attempts: 100,
-  max_alignment_distance: 0.005, max_normal_misalignment: 0.5, max_penetration: 0.005, qp_threshold: 1.0, qp_mu: 0.6, qp_mu_t: 0.0,
+  max_alignment_distance: 0.005, max_normal_misalignment: 0.5, penetration_check: skeleton, max_penetration: 0.005, qp_threshold: 1.0, qp_mu: 0.6, qp_mu_t: 0.0,
   qp_iterations: 100, selection: auto, selection_pool: 4.0, fill: random}
 
 admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, substeps: 10, spring_k: 500.0, spring_update: substep,

@@ -164,6 +164,11 @@ class InitConfig:
     attempts: int = 100
     max_alignment_distance: float = 0.005
     max_normal_misalignment: float = 0.5
+    # Penetration screen: "skeleton" (Dexonomy: no centre of the hand's covering spheres --
+    # the links' axes, the palm's core -- inside the object) or "spheres" (the spheres
+    # penetrate at most max_penetration, m; they over-cover boxes: at 0.17-0.20 m they passed
+    # no hypothesis on 3 of the 4 large round objects measured).
+    penetration_check: str = "skeleton"
     max_penetration: float = 0.005
     qp_threshold: float = 1.0
     # Friction of that QP screen, tangential and torsional (the evaluation filter's 0.6 / 0 by

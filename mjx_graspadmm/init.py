@@ -13,8 +13,10 @@ Per object-size:
    frame (equivalently the object's) with Adam so every template contact reaches its closest
    surface point: loss ``1000 |dp / size|^2 + |dn|^2`` summed over contacts (normalised units);
 4. filters in order: pose sanity (finite), alignment (mean contact distance, mean normal
-   misalignment), approximate hand-object penetration (spheres covering the hand's collision
-   geoms against the object's signed distance), QP metric (filter friction, loose threshold);
+   misalignment), approximate hand-object penetration (``init.penetration_check``: the
+   centres of the spheres covering the hand's collision geoms -- the links' axes and the
+   palm's core, Dexonomy's hand skeleton -- outside the object, or the spheres themselves
+   within ``init.max_penetration`` of it), QP metric (filter friction, loose threshold);
 5. farthest-point selection of ``attempts`` candidates among those passing; when too few pass,
    rejected ones fill the remaining slots, as Dexonomy does, and are flagged ``valid = False``
    (per_template / per_category: every template / category gets its share so, :func:`select`).
@@ -164,11 +166,25 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: in
     return jnp.asarray(pts, jnp.float32), jnp.asarray(normals, jnp.float32)
 
 
+def hand_depths(tensors, frames: TemplateFrames, t, R, trans):
+    """How deep the hand at template ``t`` posed at (R, trans) in the object frame reaches
+    into the object, from one closest-point query of its covering spheres' centres: (the
+    spheres' deepest penetration: max of radius minus the centre's signed distance; the
+    skeleton's: max of minus the centres' signed distance), both m, >= 0.
+
+    Dexonomy's initialisation rejects a hand whose skeleton points (on the links' axes, inside
+    the palm) lie inside the mesh. The spheres over-cover boxes (the Allegro palm's 20 mm
+    spheres stand ~10 mm out of its faces), so their surfaces reject a palm that only comes
+    near a large object."""
+    centres = frames.spheres[t] @ R.T + trans
+    signed = geometry.sphere_distance(tensors, centres, jnp.zeros(centres.shape[:-1]))
+    return (jnp.maximum(jnp.max(frames.sphere_radius - signed), 0.0),
+            jnp.maximum(jnp.max(-signed), 0.0))
+
+
 def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
-    """Deepest penetration (m, >= 0) of the hand at template ``t`` posed at (R, trans) in the
-    object frame: max over covering spheres of radius minus the centre's signed distance."""
-    return geometry.sphere_penetration(tensors, frames.spheres[t] @ R.T + trans,
-                                       frames.sphere_radius)
+    """Deepest penetration (m, >= 0) of the hand's covering spheres (:func:`hand_depths`)."""
+    return hand_depths(tensors, frames, t, R, trans)[0]
 
 
 def place(frames: TemplateFrames, surface_points, surface_normals, key, rotations_per_point: int,
@@ -282,19 +298,19 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
         cnt = jnp.maximum(jnp.sum(mask), 1)
         dist = jnp.sum(jnp.where(mask, hit.distance, 0.0)) / cnt
         misalign = jnp.sum(jnp.where(mask, 1.0 - jnp.sum(n * hit.normal, -1), 0.0)) / cnt
-        depth = approximate_penetration(tensors, frames, t, R, trans)
+        depth, core = hand_depths(tensors, frames, t, R, trans)
         e, _ = quality.metric(hit.point, hit.normal, mask, center, cfg.qp_mu, cfg.qp_mu_t,
                               qcfg.filter_lb, cfg.qp_iterations, qcfg.num_edges)
         per_contact = jnp.where(mask, hit.distance, 0.0)
-        return hit.point, hit.normal, per_contact, dist, misalign, depth, e
+        return hit.point, hit.normal, per_contact, dist, misalign, depth, core, e
 
     # Chunked: each hypothesis queries ~150 covering spheres x 256 candidate triangles, which
     # vmapped over 8,192 hypotheses at once would materialise ~28 GB.
-    obj_p, obj_n, per_contact, dist, misalign, depth, e = jax.lax.map(
+    obj_p, obj_n, per_contact, dist, misalign, depth, core, e = jax.lax.map(
         lambda args: evaluate(*args), (R, trans, t_idx), batch_size=min(R.shape[0], 512))
     sane = jnp.all(jnp.isfinite(R), axis=(1, 2)) & jnp.all(jnp.isfinite(trans), axis=1)
     aligned = (dist <= cfg.max_alignment_distance) & (misalign <= cfg.max_normal_misalignment)
-    free = depth <= cfg.max_penetration
+    free = core <= 0.0 if cfg.penetration_check == "skeleton" else depth <= cfg.max_penetration
     stable = e <= cfg.qp_threshold
     loss = jnp.where(sane, dist / size + misalign + depth / size, jnp.inf)
     return {"object_points": obj_p, "object_normals": obj_n, "contact_distance": per_contact,

@@ -74,6 +74,7 @@ init.attempts                      0
 init.max_alignment_distance        -0.005
 init.max_normal_misalignment       -1
 init.max_penetration               inf
+init.penetration_check             surface
 init.qp_threshold                  -1
 init.qp_mu                         -0.2
 init.qp_mu_t                       -0.001
