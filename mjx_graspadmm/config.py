@@ -165,9 +165,9 @@ class InitConfig:
     max_alignment_distance: float = 0.005
     max_normal_misalignment: float = 0.5
     # Penetration screen: "skeleton" (Dexonomy: no centre of the hand's covering spheres --
-    # the links' axes, the palm's core -- inside the object) or "spheres" (the spheres
-    # penetrate at most max_penetration, m; they over-cover boxes: at 0.17-0.20 m they passed
-    # no hypothesis on 3 of the 4 large round objects measured).
+    # the links' axes, the palm's core -- inside the object, so a link may dip in by up to its
+    # radius) or "spheres" (the spheres penetrate at most max_penetration, m: at 0.17-0.20 m
+    # it passed no hypothesis on 3 of the 4 large round object-sizes measured).
     penetration_check: str = "skeleton"
     max_penetration: float = 0.005
     qp_threshold: float = 1.0

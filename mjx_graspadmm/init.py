@@ -173,9 +173,11 @@ def hand_depths(tensors, frames: TemplateFrames, t, R, trans):
     skeleton's: max of minus the centres' signed distance), both m, >= 0.
 
     Dexonomy's initialisation rejects a hand whose skeleton points (on the links' axes, inside
-    the palm) lie inside the mesh. The spheres over-cover boxes (the Allegro palm's 20 mm
-    spheres stand ~10 mm out of its faces), so their surfaces reject a palm that only comes
-    near a large object."""
+    the palm) lie inside the mesh, so a link may dip into the object by up to its radius (the
+    Allegro's finger capsules: 12 mm) and the refinement pushes it out. A 5 mm bound on the
+    spheres is stricter: with fingertips on a large object, the template's curled middle links
+    dip in deeper, and it passed no hypothesis on 3 of the 4 large round object-sizes measured
+    (``bench/RESULTS.md``)."""
     centres = frames.spheres[t] @ R.T + trans
     signed = geometry.sphere_distance(tensors, centres, jnp.zeros(centres.shape[:-1]))
     return (jnp.maximum(jnp.max(frames.sphere_radius - signed), 0.0),

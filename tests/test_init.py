@@ -31,11 +31,11 @@ def setup():
     return hand, templates, frames, {o.name: o.scaled(SIZE) for o in builtin_objects()}
 
 
-def _run(frames, obj, seed):
+def _run(frames, obj, seed, cfg=CFG):
     sp, sn = init.sample_surface(obj.vertices, obj.faces, 64, seed)
     return init.initialise(obj.tensors.to_jax(), frames, sp, sn,
                            jnp.asarray(obj.center_of_mass, jnp.float32),
-                           jax.random.PRNGKey(seed), CFG, QCFG)
+                           jax.random.PRNGKey(seed), cfg, QCFG)
 
 
 def test_alignment_brings_contacts_within_5mm(setup):
@@ -62,18 +62,34 @@ def test_same_seed_same_candidates_other_seed_differs(setup):
 
 
 def test_hand_inside_object_is_filtered(setup):
+    """A hand whose root sits at the box centre: its covering spheres penetrate more than 4x
+    the 5 mm of ``init.max_penetration`` and its skeleton (the spheres' centres) lies more than
+    5 mm deep; 30 cm away, both are 0. Every candidate kept as valid passes the check chosen:
+    its skeleton outside the box (``init.penetration_check=skeleton``, the default: 0.0 mm) or
+    its spheres within 5 mm (``spheres``), and the skeleton check keeps at least as many."""
+    from mjx_graspadmm.rotations import quat_to_mat
+
     _, _, frames, objs = setup
     box = objs["builtin_box"]
     tensors = box.tensors.to_jax()
-    depth_fn = jax.jit(init.approximate_penetration)
-    # Hand root at the object centre: deep penetration, 4x above the 5 mm filter.
-    inside = float(depth_fn(tensors, frames, 0, jnp.eye(3), jnp.zeros(3)))
-    assert inside > 4 * CFG.max_penetration
-    # The same hand 30 cm away penetrates nothing.
-    assert float(depth_fn(tensors, frames, 0, jnp.eye(3), jnp.array([0.3, 0, 0]))) == 0.0
-    # Every candidate kept as valid satisfies the penetration filter.
-    c = _run(frames, box, 0)
-    assert bool(jnp.all(jnp.where(c.valid, c.penetration <= CFG.max_penetration, True)))
+    depth_fn = jax.jit(init.hand_depths)
+    spheres, core = (float(x) for x in depth_fn(tensors, frames, 0, jnp.eye(3), jnp.zeros(3)))
+    assert spheres > 4 * CFG.max_penetration and core > 5e-3, (spheres, core)
+    far = depth_fn(tensors, frames, 0, jnp.eye(3), jnp.array([0.3, 0, 0]))
+    assert [float(x) for x in far] == [0.0, 0.0]
+    valid = {}
+    for check in ("skeleton", "spheres"):
+        c = _run(frames, box, 0, dataclasses.replace(CFG, penetration_check=check))
+        keep = np.nonzero(np.asarray(c.valid))[0]
+        rot = quat_to_mat(c.root_quat)
+        depths = np.array([[float(x) for x in depth_fn(tensors, frames, c.slot[i], rot[i],
+                                                       c.root_pos[i])] for i in keep])
+        if check == "skeleton":
+            assert (depths[:, 1] <= 0.0).all(), depths[:, 1].max()
+        else:
+            assert (depths[:, 0] <= CFG.max_penetration + 1e-6).all(), depths[:, 0].max()
+        valid[check] = len(keep)
+    assert valid["skeleton"] >= valid["spheres"] >= 1, valid
 
 
 def test_random_hand_poses_keep_distance_and_lose_alignment(setup):
