@@ -13,10 +13,8 @@ Per object-size:
    frame (equivalently the object's) with Adam so every template contact reaches its closest
    surface point: loss ``1000 |dp / size|^2 + |dn|^2`` summed over contacts (normalised units);
 4. filters in order: pose sanity (finite), alignment (mean contact distance, mean normal
-   misalignment), approximate hand-object penetration (``init.penetration_check``: the
-   centres of the spheres covering the hand's collision geoms -- the links' axes and the
-   palm's core, Dexonomy's hand skeleton -- outside the object, or the spheres themselves
-   within ``init.max_penetration`` of it), QP metric (filter friction, loose threshold);
+   misalignment), penetration (:func:`hand_depths`, ``init.penetration_check``), QP metric
+   (filter friction, loose threshold);
 5. farthest-point selection of ``attempts`` candidates among those passing; when too few pass,
    rejected ones fill the remaining slots, as Dexonomy does, and are flagged ``valid = False``
    (per_template / per_category: every template / category gets its share so, :func:`select`).
@@ -167,26 +165,14 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: in
 
 
 def hand_depths(tensors, frames: TemplateFrames, t, R, trans):
-    """How deep the hand at template ``t`` posed at (R, trans) in the object frame reaches
-    into the object, from one closest-point query of its covering spheres' centres: (the
-    spheres' deepest penetration: max of radius minus the centre's signed distance; the
-    skeleton's: max of minus the centres' signed distance), both m, >= 0.
-
-    Dexonomy's initialisation rejects a hand whose skeleton points (on the links' axes, inside
-    the palm) lie inside the mesh, so a link may dip into the object by up to its radius (the
-    Allegro's finger capsules: 12 mm) and the refinement pushes it out. A 5 mm bound on the
-    spheres is stricter: with fingertips on a large object, the template's curled middle links
-    dip in deeper, and it passed no hypothesis on 3 of the 4 large round object-sizes measured
-    (``bench/RESULTS.md``)."""
+    """How deep the hand at template ``t``, posed at (R, trans) in the object frame, reaches into
+    the object (m, >= 0): (its covering spheres: max of radius minus the centre's signed
+    distance; its skeleton, as Dexonomy tests it: max of minus the centres' signed distance,
+    so a link may dip in by up to its radius, 12 mm for the Allegro's finger capsules)."""
     centres = frames.spheres[t] @ R.T + trans
     signed = geometry.sphere_distance(tensors, centres, jnp.zeros(centres.shape[:-1]))
     return (jnp.maximum(jnp.max(frames.sphere_radius - signed), 0.0),
             jnp.maximum(jnp.max(-signed), 0.0))
-
-
-def approximate_penetration(tensors, frames: TemplateFrames, t, R, trans):
-    """Deepest penetration (m, >= 0) of the hand's covering spheres (:func:`hand_depths`)."""
-    return hand_depths(tensors, frames, t, R, trans)[0]
 
 
 def place(frames: TemplateFrames, surface_points, surface_normals, key, rotations_per_point: int,
@@ -285,11 +271,9 @@ def align(tensors, frames: TemplateFrames, t_idx, R0, t0, cfg: InitConfig):
 
 def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitConfig,
            qcfg: QualityConfig) -> dict:
-    """Step 3: Dexonomy's filters per aligned hypothesis -- mean contact distance, normal
-    misalignment, covering-sphere penetration and the force-closure metric (friction
-    ``cfg.qp_mu`` / ``cfg.qp_mu_t``, a short cold-start QP budget, against
-    ``cfg.qp_threshold``) -- with the closest surface points and normals, ``valid`` and a
-    ranking ``loss``. Arrays of leading axis H."""
+    """Step 3: Dexonomy's filters per aligned hypothesis (mean contact distance, normal
+    misalignment, penetration, QP metric at ``cfg.qp_mu`` / ``qp_mu_t`` against
+    ``qp_threshold``), the closest surface points and normals, ``valid``, a ranking ``loss``."""
     size = tensors.scale
 
     def evaluate(R, trans, t):
@@ -303,8 +287,8 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
         depth, core = hand_depths(tensors, frames, t, R, trans)
         e, _ = quality.metric(hit.point, hit.normal, mask, center, cfg.qp_mu, cfg.qp_mu_t,
                               qcfg.filter_lb, cfg.qp_iterations, qcfg.num_edges)
-        per_contact = jnp.where(mask, hit.distance, 0.0)
-        return hit.point, hit.normal, per_contact, dist, misalign, depth, core, e
+        return (hit.point, hit.normal, jnp.where(mask, hit.distance, 0.0), dist, misalign,
+                depth, core, e)
 
     # Chunked: each hypothesis queries ~150 covering spheres x 256 candidate triangles, which
     # vmapped over 8,192 hypotheses at once would materialise ~28 GB.
@@ -313,11 +297,10 @@ def screen(tensors, frames: TemplateFrames, R, trans, t_idx, center, cfg: InitCo
     sane = jnp.all(jnp.isfinite(R), axis=(1, 2)) & jnp.all(jnp.isfinite(trans), axis=1)
     aligned = (dist <= cfg.max_alignment_distance) & (misalign <= cfg.max_normal_misalignment)
     free = core <= 0.0 if cfg.penetration_check == "skeleton" else depth <= cfg.max_penetration
-    stable = e <= cfg.qp_threshold
     loss = jnp.where(sane, dist / size + misalign + depth / size, jnp.inf)
     return {"object_points": obj_p, "object_normals": obj_n, "contact_distance": per_contact,
             "align_distance": dist, "penetration": depth, "metric": e,
-            "valid": sane & aligned & free & stable,
+            "valid": sane & aligned & free & (e <= cfg.qp_threshold),
             "loss": jnp.where(jnp.isfinite(loss), loss, jnp.inf)}
 
 
