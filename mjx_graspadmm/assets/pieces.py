@@ -194,13 +194,30 @@ def _distinct(normals: np.ndarray, cos: float = 1.0 - 1e-9) -> np.ndarray:
 UNION_SEAM = 1e-3
 
 
+def _seam_growth(vertices: np.ndarray, distance: float) -> np.ndarray:
+    """Hull vertices moved along the mean normal of their triangles, scaled so the least-aligned
+    one moves by ``distance`` (faces move by at least ``distance``): the union's seam growth.
+    The union only needs the pieces to overlap; with :func:`inflate_hull`'s exact offset the
+    unions of 011_banana and scissors came out with faces the closest-point grid answered
+    2-4e-5 m off (``tests/test_geometry.py`` bounds 1e-5), with this growth 1e-6."""
+    pts = np.asarray(vertices, np.float64)
+    hull = _hull(pts)
+    normals = hull.equations[:, :3]
+    out = []
+    for v in hull.vertices:
+        faces = normals[np.nonzero(np.any(hull.simplices == v, axis=1))[0]]
+        n = faces.sum(0) / np.linalg.norm(faces.sum(0))
+        out.append(pts[v] + n * distance / float(np.clip((faces @ n).min(), 0.25, 1.0)))
+    return np.asarray(out)
+
+
 def pieces_union(pieces: Sequence[np.ndarray]):
     """(vertices, faces) of the outer surface of the union of convex pieces, or None when the
     boolean union fails (manifold3d, trimesh's exact and robust boolean engine)."""
     import trimesh
 
     try:
-        hulls = [trimesh.convex.convex_hull(inflate_hull(p, UNION_SEAM)) for p in pieces]
+        hulls = [trimesh.convex.convex_hull(_seam_growth(p, UNION_SEAM)) for p in pieces]
         u = hulls[0] if len(hulls) == 1 else trimesh.boolean.union(hulls, engine="manifold")
     except Exception:  # noqa: BLE001 - any failure keeps the mesh (recorded in info)
         return None
