@@ -167,15 +167,21 @@ def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
     pts = np.asarray(vertices, np.float64)
     if distance <= 0:
         return pts
-    hull = _hull(pts)
-    normals = hull.equations[:, :3]
     out = []
-    for v in hull.vertices:
-        planes = _distinct(normals[np.nonzero(np.any(hull.simplices == v, axis=1))[0]])
+    for p, faces in _hull_vertex_normals(pts):
+        planes = _distinct(faces)
         delta = np.linalg.lstsq(planes, np.full(len(planes), distance), rcond=1e-3)[0]
         size = np.linalg.norm(delta)
-        out.append(pts[v] + delta * min(1.0, 4.0 * distance / max(size, 1e-300)))
+        out.append(p + delta * min(1.0, 4.0 * distance / max(size, 1e-300)))
     return np.asarray(out)
+
+
+def _hull_vertex_normals(points: np.ndarray):
+    """(vertex, unit normals (k, 3) of the hull triangles it lies on) for each hull vertex."""
+    hull = _hull(points)
+    normals = hull.equations[:, :3]
+    return [(hull.points[v], normals[np.any(hull.simplices == v, axis=1)])
+            for v in hull.vertices]
 
 
 def _distinct(normals: np.ndarray, cos: float = 1.0 - 1e-9) -> np.ndarray:
@@ -200,14 +206,10 @@ def _seam_growth(vertices: np.ndarray, distance: float) -> np.ndarray:
     The union only needs the pieces to overlap; with :func:`inflate_hull`'s exact offset the
     unions of 011_banana and scissors came out with faces the closest-point grid answered
     2-4e-5 m off (``tests/test_geometry.py`` bounds 1e-5), with this growth 1e-6."""
-    pts = np.asarray(vertices, np.float64)
-    hull = _hull(pts)
-    normals = hull.equations[:, :3]
     out = []
-    for v in hull.vertices:
-        faces = normals[np.nonzero(np.any(hull.simplices == v, axis=1))[0]]
+    for p, faces in _hull_vertex_normals(np.asarray(vertices, np.float64)):
         n = faces.sum(0) / np.linalg.norm(faces.sum(0))
-        out.append(pts[v] + n * distance / float(np.clip((faces @ n).min(), 0.25, 1.0)))
+        out.append(p + n * distance / float(np.clip((faces @ n).min(), 0.25, 1.0)))
     return np.asarray(out)
 
 
