@@ -297,6 +297,13 @@ class ValidateConfig:
     # of the same hand (same joints and bodies), e.g. the MuJoCo Menagerie model of the real
     # hand, so the grasps are free of penetration on it and replay in the peers' evaluators.
     hand_mjcf: str = ""
+    # A hand validated on another model than it was refined on (hand_mjcf, or the spec's
+    # validation_mjcf: a hand onboarded with ``hand init --capsules``) is first settled on it:
+    # this many steps of 10 MuJoCo substeps (Dexonomy's fixed-contact refinement: 20 x 10),
+    # springs (admm.spring_k) pulling each hand point settle_press (m) past its object point,
+    # the object geoms 1 mm out (scene.mjx_object_inflation); 0 = validate the refined pose.
+    settle_steps: int = 20
+    settle_press: float = 3e-3
 
 
 @dataclass(frozen=True)

@@ -132,11 +132,29 @@ def first_stages(res: dict, errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return stage, gpu_pass
 
 
+def settle_survivors(val, hand, res: dict, todo: np.ndarray, grasps):
+    """``grasps`` (the survivors ``todo`` of ``res``) settled on the validation model
+    (:mod:`mjx_graspadmm.settle`); their poses in ``res`` are replaced by the settled ones, so
+    the dataset stores the poses that were validated."""
+    from mjx_graspadmm.settle import settle
+
+    out = settle(val, grasps, hand.body_names, res["body_index"][todo],
+                 res["hand_points"][todo], res["object_points"][todo],
+                 res["object_normals"][todo], res["mask"][todo])
+    for name, value in (("root_pos", out.root_pos), ("root_quat", out.root_quat),
+                        ("joints", out.joints)):
+        res[name] = res[name].copy()
+        res[name][todo] = value.astype(res[name].dtype)
+    return out
+
+
 def validate_survivors(hand, templates, scaled, res: dict, errors: np.ndarray,
                        cfg: Config) -> dict:
     """Stage per candidate and the verdict arrays (numpy, :func:`schema.empty_verdicts`'
     keys), the GPU filter's survivors validated on the CPU with ``cfg``'s validation
-    settings (a benchmark may pass another friction)."""
+    settings (a benchmark may pass another friction). A hand validated on another model than
+    it was refined on (``validate.hand_mjcf``) is first settled on it
+    (``validate.settle_steps``): ``res``'s survivor poses become the settled ones."""
     from mjx_graspadmm.assets.hands import validation_hand
     from mjx_graspadmm.validate import Grasps, Validator
 
@@ -152,10 +170,13 @@ def validate_survivors(hand, templates, scaled, res: dict, errors: np.ndarray,
     todo = np.nonzero(gpu_pass)[0]
     if len(todo):
         quat = res["root_quat"].astype(np.float64)
-        val = Validator(validation_hand(hand, cfg.validate.hand_mjcf), scaled.pieces,
-                        scaled.center_of_mass, cfg)
+        vhand = validation_hand(hand, cfg.validate.hand_mjcf)
+        val = Validator(vhand, scaled.pieces, scaled.center_of_mass, cfg)
         q = quat[todo] / np.linalg.norm(quat[todo], axis=1, keepdims=True)
         grasps = Grasps(res["root_pos"][todo], q, res["joints"][todo])
+        if cfg.validate.settle_steps > 0 and vhand.mjcf_path != hand.mjcf_path:
+            grasps = settle_survivors(val, hand, res, todo, grasps)
+            quat = res["root_quat"].astype(np.float64)
         req = templates.required_names(res["template"][todo])
         verdicts = val.validate(grasps, required_groups=req, workers=cfg.validate.workers)
         gidx = {g: j for j, g in enumerate(templates.group_names)}

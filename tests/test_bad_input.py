@@ -125,6 +125,8 @@ validate.borderline_band           0.5
 validate.squeeze_forces            cvxpy
 validate.max_qp_contacts           0
 validate.external_max_penetration  -1
+validate.settle_steps              -1
+validate.settle_press              nan
 run.objects                        ''
 run.hand                           ''
 run.output                         ''

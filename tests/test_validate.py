@@ -281,3 +281,46 @@ def test_bodex_reference_grasps(shared_data, shadow):
                                         hand_root_offset=grasp_io.BODEX_SHADOW_ROOT_OFFSET,
                                         displace=np.array([0.1, 0.0, 0.0]))
     assert not any(j.verdict.passed for j in displaced)
+
+
+def _pad_contacts(val, hand, grasps, h):
+    """(body_index, hand_points, object_points, object_normals, mask), each (1, 2, ...): the
+    index and thumb tip pads and their projections onto the box faces z = +-h (normals into
+    the box), as the refinement hands them over."""
+    sc = val.opt
+    m, d = sc.model, mujoco.MjData(sc.model)
+    d.qpos[:] = sc.qpos_for(grasps.root_pos[0], grasps.root_quat[0], grasps.joints[0])
+    mujoco.mj_kinematics(m, d)
+    bodies, local, points, normals = [], [], [], []
+    for name in ("ff_tip_pad", "th_tip_pad"):
+        body, p, _ = hand.candidate(name)
+        b = sc.hand_body_ids[body]
+        world = d.xpos[b] + d.xmat[b].reshape(3, 3) @ p
+        side = np.sign(world[2])
+        bodies.append(hand.body_names.index(body)); local.append(p)
+        points.append([world[0], world[1], side * h]); normals.append([0.0, 0.0, -side])
+    return (np.array([bodies]), np.array([local]), np.array([points]), np.array([normals]),
+            np.ones((1, 2), bool))
+
+
+@pytest.mark.parametrize("offset, raw_stage", [(0.002, "penetration"), (-0.0035, "contact")])
+def test_settle_brings_the_pads_onto_the_surface(hand, offset, raw_stage):
+    """The pinch on a box 2 mm thicker (pads 1.5 mm inside) or 3.5 mm thinner per side (pads
+    4 mm off) than its pads: the raw pose fails penetration / contact; settled on the model
+    (mjx_graspadmm.settle), both pads touch within the 2 mm tolerance, nothing penetrates
+    beyond the 0.1 mm tolerance (measured: 0.1-0.8 mm off, no penetration), and the grasp
+    passes."""
+    from mjx_graspadmm.settle import settle
+
+    pieces, grasps = _box_grasp(hand, extra_thickness=offset)
+    val = Validator(hand, pieces, np.zeros(3), _jax_squeeze())
+    (raw,) = val.validate(grasps, required_groups=["ff", "th"], workers=1)
+    assert raw.stage == raw_stage
+    half = float(np.abs(pieces[0][:, 2]).max())
+    body_index, local, points, normals, mask = _pad_contacts(val, hand, grasps, half)
+    settled = settle(val, grasps, hand.body_names, body_index, local, points, normals, mask)
+    (v,) = val.validate(settled, required_groups=["ff", "th"], workers=1)
+    assert v.ho_penetration_m <= 1e-4 and v.hh_penetration_m <= 1e-4, v
+    assert set(v.group_distances) == {"ff", "th"}, v
+    assert max(v.group_distances.values()) < 1.5e-3, v.group_distances
+    assert v.passed, v     # and it holds under all six disturbances
