@@ -135,9 +135,12 @@ def first_stages(res: dict, errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 def settle_survivors(val, hand, res: dict, todo: np.ndarray, grasps):
     """``grasps`` (the survivors ``todo`` of ``res``) settled on the validation model
     (:mod:`mjx_graspadmm.settle`); their poses in ``res`` are replaced by the settled ones, so
-    the dataset stores the poses that were validated."""
+    the dataset stores the poses that were validated. Settled once: a second validation of
+    the same ``res`` (another friction) judges the same settled poses."""
     from mjx_graspadmm.settle import settle
 
+    if res.get("settled") is True:
+        return grasps
     out = settle(val, grasps, hand.body_names, res["body_index"][todo],
                  res["hand_points"][todo], res["object_points"][todo],
                  res["object_normals"][todo], res["mask"][todo])
@@ -145,6 +148,7 @@ def settle_survivors(val, hand, res: dict, todo: np.ndarray, grasps):
                         ("joints", out.joints)):
         res[name] = res[name].copy()
         res[name][todo] = value.astype(res[name].dtype)
+    res["settled"] = True
     return out
 
 

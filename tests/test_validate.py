@@ -324,3 +324,27 @@ def test_settle_brings_the_pads_onto_the_surface(hand, offset, raw_stage):
     assert set(v.group_distances) == {"ff", "th"}, v
     assert max(v.group_distances.values()) < 1.5e-3, v.group_distances
     assert v.passed, v     # and it holds under all six disturbances
+
+
+def test_settle_survivors_settles_once(hand):
+    """stages.settle_survivors writes the settled pose into the refinement result and marks it,
+    so a second validation of the same result (another friction) judges that same pose: the
+    second call changes nothing (bit for bit)."""
+    from mjx_graspadmm.stages import settle_survivors
+
+    pieces, grasps = _box_grasp(hand, extra_thickness=0.002)
+    val = Validator(hand, pieces, np.zeros(3), _jax_squeeze())
+    half = float(np.abs(pieces[0][:, 2]).max())
+    body_index, local, points, normals, mask = _pad_contacts(val, hand, grasps, half)
+    res = {"root_pos": grasps.root_pos.astype(np.float32),
+           "root_quat": grasps.root_quat.astype(np.float32),
+           "joints": grasps.joints.astype(np.float32), "body_index": body_index,
+           "hand_points": local, "object_points": points, "object_normals": normals,
+           "mask": mask}
+    first = settle_survivors(val, hand, res, np.array([0]), grasps)
+    assert np.abs(res["joints"][0] - grasps.joints[0]).max() > 1e-3   # it moved
+    assert np.allclose(res["joints"][0], first.joints[0], atol=1e-6)
+    saved = {k: res[k].copy() for k in ("root_pos", "root_quat", "joints")}
+    again = settle_survivors(val, hand, res, np.array([0]), first)
+    assert again is first
+    assert all(np.array_equal(res[k], saved[k]) for k in saved)
