@@ -65,11 +65,7 @@ def pregrasp_waypoints(val: Validator, root_pos, root_quat, joints,
     tls = tls or val.thread_state()
     sc, m, d = val.opt, tls.opt_model, tls.opt_data
     vc = val.vcfg
-    mujoco.mj_resetData(m, d)
-    q0 = sc.qpos_for(root_pos, np.asarray(root_quat) / np.linalg.norm(root_quat), joints)
-    d.qpos[:] = q0
-    d.mocap_pos[sc.mocap_id] = root_pos
-    d.mocap_quat[sc.mocap_id] = q0[sc.root_qpos_adr + 3:sc.root_qpos_adr + 7]
+    q0 = sc.reset_at(m, d, root_pos, root_quat, joints)
     ra = sc.root_qpos_adr
     rv = int(m.jnt_dofadr[m.joint("hand_root").id])
     og = sc.object_geoms

@@ -77,6 +77,17 @@ class Scene:
         q[self.joint_qpos_adr] = joints
         return q
 
+    def reset_at(self, model: mujoco.MjModel, data: mujoco.MjData, root_pos, root_quat,
+                 joints) -> np.ndarray:
+        """Reset ``data`` (of ``model``, this scene's model or a copy) to the hand pose, the
+        root quaternion normalised, with the root weld's mocap target on it; returns the qpos."""
+        mujoco.mj_resetData(model, data)
+        q0 = self.qpos_for(root_pos, np.asarray(root_quat) / np.linalg.norm(root_quat), joints)
+        data.qpos[:] = q0
+        data.mocap_pos[self.mocap_id] = root_pos
+        data.mocap_quat[self.mocap_id] = q0[self.root_qpos_adr + 3:self.root_qpos_adr + 7]
+        return q0
+
     def ctrl_for(self, joints: np.ndarray) -> np.ndarray:
         """(nu,) position targets that hold the hand joints at ``joints`` (nj,)."""
         return self.ctrl_map @ np.asarray(joints, np.float64)

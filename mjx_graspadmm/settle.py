@@ -42,21 +42,16 @@ def settle_one(val: Validator, model: mujoco.MjModel, data: mujoco.MjData, root_
     object margin set; ``body_ids`` (m,) its body ids of the contact links; ``hand_points``
     (m, 3) in those links' frames; ``goals`` (m, 3) in the object frame."""
     sc, vc, k = val.opt, val.vcfg, val.cfg.admm.spring_k
-    mujoco.mj_resetData(model, data)
-    q0 = sc.qpos_for(root_pos, np.asarray(root_quat) / np.linalg.norm(root_quat), joints)
-    data.qpos[:] = q0
+    sc.reset_at(model, data, root_pos, root_quat, joints)
     ra = sc.root_qpos_adr
-    data.mocap_pos[sc.mocap_id] = root_pos
-    data.mocap_quat[sc.mocap_id] = q0[ra + 3:ra + 7]
-    jacp = np.zeros((3, model.nv))
+    no_torque = np.zeros(3)
     for _ in range(vc.settle_steps):
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         qfrc = np.zeros(model.nv)
-        for b, local, goal in zip(body_ids, hand_points, goals):
+        for b, local, goal in zip(body_ids, hand_points, goals):   # J^T f, f = k (goal - h)
             h = data.xpos[b] + data.xmat[b].reshape(3, 3) @ local
-            mujoco.mj_jac(model, data, jacp, None, h, int(b))
-            qfrc += jacp.T @ (k * (goal - h))
+            mujoco.mj_applyFT(model, data, k * (goal - h), no_torque, h, int(b), qfrc)
         data.qvel[:] = 0.0
         data.ctrl[:] = sc.ctrl_for(data.qpos[sc.joint_qpos_adr])
         data.qfrc_applied[:] = qfrc
