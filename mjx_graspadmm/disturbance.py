@@ -54,7 +54,7 @@ def squeeze_from_forces(val: Validator, root_pos, root_quat, joints, pr: Probe, 
     for c, f in zip(order, forces):
         mujoco.mj_jac(m, d, jacp, None, pr.points[c], int(pr.bodies[c]))
         tau += jacp.T @ f
-    dq = val.vcfg.squeeze_gain * tau[val.eval.joint_dof_adr] / val.cfg.scene.eval_kp
+    dq = val.vcfg.squeeze_gain * tau[val.eval.joint_dof_adr] / val.eval.kp
     lo, hi = val.hand.joint_ranges.T
     return np.clip(np.asarray(joints) + dq, lo, hi)
 

@@ -53,6 +53,7 @@ class Scene:
       mjx_spheres: (S,) the sphere chains standing in for the hand's capsules in MJX's
         collision (optimisation scene, ``SceneConfig.mjx_capsule_spheres``); these are not
         hand geometry of their own, so the later stages skip them.
+      kp: position gain of the hand's actuators (N·m/rad).
     """
 
     model: mujoco.MjModel
@@ -67,6 +68,7 @@ class Scene:
     hand_body_ids: dict
     object_qpos_adr: int = -1
     mjx_spheres: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    kp: float = 0.0
 
     def qpos_for(self, root_pos: np.ndarray, root_quat: np.ndarray,
                  joints: np.ndarray) -> np.ndarray:
@@ -94,7 +96,7 @@ class Scene:
 
 
 def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None,
-               actuation: Actuation = PER_JOINT) -> mujoco.MjSpec:
+               actuation: Actuation = PER_JOINT, kv: float = 0.0) -> mujoco.MjSpec:
     """The hand's MjSpec with visual geoms removed, a free root joint and fresh actuators: one
     position actuator per joint, or per coupled group of ``actuation`` on a fixed tendon."""
     spec = mujoco.MjSpec.from_file(str(hand.mjcf_path))
@@ -132,7 +134,7 @@ def _hand_spec(hand: HandAsset, kp: float, joint_margin: float | None,
                 tendon.wrap_joint(n, 1.0)
             act = spec.add_actuator(name=f"act_{names[0]}", target=tendon.name,
                                     trntype=mujoco.mjtTrn.mjTRN_TENDON)
-        act.set_to_position(kp=kp)
+        act.set_to_position(kp=kp, kv=kv)
         if actuation.ctrl_limited:
             act.ctrlrange = hand.joint_ranges[list(group)].sum(axis=0)
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -248,7 +250,8 @@ def _finger_pairs(spec: mujoco.MjSpec, hand: HandAsset, links: int, cfg: SceneCo
                                   solref=list(cfg.hand_solref), solimp=list(cfg.hand_solimp))
 
 
-def _finish(spec: mujoco.MjSpec, hand: HandAsset, actuation: Actuation = PER_JOINT) -> Scene:
+def _finish(spec: mujoco.MjSpec, hand: HandAsset, kp: float,
+            actuation: Actuation = PER_JOINT) -> Scene:
     model = spec.compile()
     root_j = model.joint(ROOT_JOINT)
     jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.joint_names])
@@ -270,14 +273,15 @@ def _finish(spec: mujoco.MjSpec, hand: HandAsset, actuation: Actuation = PER_JOI
                  joint_qpos_adr=jq, joint_dof_adr=jd, ctrl_map=ctrl_map,
                  mocap_id=int(model.body_mocapid[model.body(MOCAP_BODY).id]), object_body=obj,
                  hand_geoms=hand_geoms, object_geoms=obj_geoms, hand_body_ids=hand_ids,
-                 object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int))
+                 object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int), kp=kp)
 
 
 def _scene_spec(hand: HandAsset, name: str, kp: float, joint_margin: float | None,
-                timestep: float, cone, actuation: Actuation = PER_JOINT) -> mujoco.MjSpec:
+                timestep: float, cone, actuation: Actuation = PER_JOINT,
+                kv: float = 0.0) -> mujoco.MjSpec:
     """The hand's spec (:func:`_hand_spec`) with the options both scenes share: implicit-fast
     integration and no gravity, as in Dexonomy's and DexGraspBench's scenes."""
-    spec = _hand_spec(hand, kp=kp, joint_margin=joint_margin, actuation=actuation)
+    spec = _hand_spec(hand, kp=kp, joint_margin=joint_margin, actuation=actuation, kv=kv)
     spec.modelname = name
     opt = spec.option
     opt.timestep = timestep
@@ -318,7 +322,7 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
     if cfg.mjx_max_geom_pairs > 0:  # 0: no numeric, so MJX culls nothing
         spec.add_numeric(name="max_geom_pairs", data=[float(cfg.mjx_max_geom_pairs)])
     spec.add_numeric(name="max_contact_points", data=[float(cfg.mjx_max_contact_points)])
-    return _finish(spec, hand)
+    return _finish(spec, hand, cfg.opt_kp)
 
 
 def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: np.ndarray,
@@ -327,11 +331,14 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
                            torsional_friction: float | None = None) -> Scene:
     """The evaluation scene (DexGraspBench's): elliptic cones, noslip, condim 4, the object on
     a free joint with mass ``cfg.object_mass`` at ``com``; the hand driven as its spec's
-    ``actuation`` says (coupled joints, force limits)."""
+    ``actuation`` says (coupled joints, force limits, gains; ``cfg.eval_kp`` where it gives no
+    kp)."""
     mu = cfg.friction if friction is None else friction
     mu_t = cfg.torsional_friction if torsional_friction is None else torsional_friction
-    spec = _scene_spec(hand, f"eval_{hand.name}", cfg.eval_kp, None, cfg.eval_timestep,
-                       mujoco.mjtCone.mjCONE_ELLIPTIC, actuation=hand.actuation)
+    kp = cfg.eval_kp if hand.actuation.kp is None else hand.actuation.kp
+    spec = _scene_spec(hand, f"eval_{hand.name}", kp, None, cfg.eval_timestep,
+                       mujoco.mjtCone.mjCONE_ELLIPTIC, actuation=hand.actuation,
+                       kv=hand.actuation.kv)
     opt = spec.option
     opt.noslip_iterations = cfg.eval_noslip_iterations
     opt.impratio = cfg.eval_impratio
@@ -357,4 +364,4 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
     body.ipos = np.asarray(com, dtype=np.float64)
     body.iquat = probe.body_iquat[bid].copy()
     body.inertia = probe.body_inertia[bid] * scale
-    return _finish(spec, hand, hand.actuation)
+    return _finish(spec, hand, kp, hand.actuation)

@@ -66,8 +66,10 @@ def test_leap_init_writes_a_spec_that_loads_with_its_groups_and_candidates(leap)
     pad per fingertip and 6 palm points on the fitted model's surface (within the loader's 2 mm),
     the original model named for validation (it overlaps nowhere at the open pose, so no copy
     is needed), the fitted model with the 3 finger-base / middle-link overlaps its capsules
-    have at the open pose excluded, 3 fingertip templates (k = 2, 3, 4)."""
+    have at the open pose excluded, 3 fingertip templates (k = 2, 3, 4); the evaluation drives
+    it with the Menagerie LEAP's own actuator gains (kp 3, kv 0.01), as DexGraspBench does."""
     hand = load_hand(spec=leap / "leap_hand.yaml")
+    assert (hand.actuation.kp, hand.actuation.kv) == (3.0, 0.01)
     assert {g: len(b) for g, b in hand.groups.items()} == {"if": 4, "mf": 4, "rf": 4, "th": 4,
                                                           "palm": 1}
     assert hand.num_joints == 16 and hand.joint_names[0] == "if_mcp"
@@ -189,7 +191,8 @@ def test_menagerie_drafts(folder, groups, couplings, tmp_path):
     """The Menagerie Allegro (tip bodies without joints) and Shadow (a forearm and two wrist
     joints above the palm, J1 + J2 on tendons) draft into specs that load: their groups, a pad
     per finger, at least 4 palm points, the Shadow re-rooted at rh_palm with 22 joints and its 4
-    tendon couplings read off its actuators."""
+    tendon couplings read off its actuators; the Allegro's one actuator gain (kp 1) read off
+    too, the Shadow's per-joint gains (0.4 to 10) left to ``scene.eval_kp``."""
     from mjx_graspadmm.assets.hand_draft import draft_spec
     from mjx_graspadmm.assets.link_geometry import hand_layout
     from mjx_graspadmm.grasp_io import reroot_mjcf
@@ -212,6 +215,8 @@ def test_menagerie_drafts(folder, groups, couplings, tmp_path):
     assert sum(c.endswith("_tip_pad") for c in hand.candidate_names) == len(groups) - 1
     assert sum(c.startswith("palm_") for c in hand.candidate_names) >= 4
     assert len(hand.actuation.couplings) == couplings
+    assert hand.actuation.kp == {"wonik_allegro": 1.0, "shadow_hand": None}[folder]
+    assert hand.actuation.kv == 0.0
     assert draft.thumb == "th"
     if folder == "shadow_hand":
         assert hand.root_body == "rh_palm" and hand.num_joints == 22

@@ -235,6 +235,26 @@ def test_coupled_actuation_drives_the_sum_with_a_force_limit(tmp_path, hand):
     default = build_evaluation_scene(hand, box, np.zeros(3), cfg)
     assert default.model.nu == hand.num_joints and default.model.actuator_ctrllimited.all()
     assert np.allclose(default.ctrl_map, np.eye(hand.num_joints))
+    assert default.kp == cfg.eval_kp and np.allclose(default.model.actuator_biasprm[:, 2], 0)
+
+
+def test_spec_gains_drive_the_evaluation_scene(tmp_path):
+    """``actuation.kp`` / ``kv`` (the Menagerie LEAP's 3 / 0.01) replace ``scene.eval_kp`` in
+    the evaluation scene: actuator force = kp (target - q) - kv qdot to 1e-9; the optimisation
+    scene keeps ``scene.opt_kp``."""
+    hand = _coupled_allegro(tmp_path, {"kp": 3.0, "kv": 0.01})
+    cfg = SceneConfig()
+    box = [np.array([[x, y, z] for x in (-.02, .02) for y in (-.02, .02) for z in (-.02, .02)])]
+    ev = build_evaluation_scene(hand, box, np.zeros(3), cfg)
+    assert ev.kp == 3.0 and build_optimisation_scene(hand, box, cfg).kp == cfg.opt_kp
+    m = ev.model
+    d = mujoco.MjData(m)
+    joints = np.full(hand.num_joints, 0.2)
+    d.qpos[:] = ev.qpos_for(np.array([0.0, 0.0, 0.3]), np.array([1.0, 0, 0, 0]), joints)
+    d.qvel[ev.joint_dof_adr] = 0.5
+    d.ctrl[:] = ev.ctrl_for(joints + 0.1)
+    mujoco.mj_forward(m, d)
+    assert np.allclose(d.actuator_force, 3.0 * 0.1 - 0.01 * 0.5, atol=1e-9)
 
 
 @pytest.mark.parametrize("actuation, message", [
@@ -243,6 +263,9 @@ def test_coupled_actuation_drives_the_sum_with_a_force_limit(tmp_path, hand):
     ({"couplings": [["ffj2"]]}, "list >= 2 joints"),
     ({"forcerange": -1}, "forcerange must be a positive number"),
     ({"gain": 3}, "actuation must be a mapping with keys"),
+    ({"kp": 0}, "actuation.kp must be a positive number"),
+    ({"kp": True}, "actuation.kp must be a positive number"),
+    ({"kv": -0.01}, "actuation.kv must be a number >= 0"),
 ])
 def test_actuation_spec_errors_name_the_problem(tmp_path, actuation, message):
     with pytest.raises(HandError, match=message):

@@ -15,7 +15,9 @@ written YAML repeats so the user can check it):
   flexes (the joint's longer travel from 0), found at the open pose (every joint at 0, clipped
   to its range); the palm's front is the mean of that over the fingers other than the thumb.
 * actuation: J1+J2-style couplings from actuators on fixed tendons of unit coefficients, the
-  actuators' force limit when all share one, and whether their targets are clipped.
+  actuators' force limit when all share one, whether their targets are clipped, and their
+  position and velocity gains when all are position servos of one kp and kv (DexGraspBench
+  evaluates a hand with its MJCF's own actuators, e.g. the Menagerie LEAP's kp 3, kv 0.01).
 """
 
 from __future__ import annotations
@@ -185,6 +187,11 @@ def draft_actuation(model: mujoco.MjModel, joints) -> dict | None:
             force.add(float(np.abs(model.actuator_forcerange[a]).max()))
         clipped.append(bool(model.actuator_ctrllimited[a]))
     out = {}
+    gains = position_gains(model)
+    if gains is not None:
+        out["kp"] = gains[0]
+        if gains[1] > 0:
+            out["kv"] = gains[1]
     if couplings:
         out["couplings"] = couplings
     if len(force) == 1:
@@ -192,6 +199,21 @@ def draft_actuation(model: mujoco.MjModel, joints) -> dict | None:
     if clipped and not all(clipped):
         out["ctrl_limited"] = False
     return out or None
+
+
+def position_gains(model: mujoco.MjModel) -> tuple[float, float] | None:
+    """(kp, kv) when every actuator is a position servo (MuJoCo's ``<position>``: fixed gain
+    kp, affine bias -kp q - kv qdot) and all share one kp and one kv, else None."""
+    if model.nu == 0:
+        return None
+    kp, bias = model.actuator_gainprm[:, 0], model.actuator_biasprm[:, :3]
+    servo = ((model.actuator_gaintype == mujoco.mjtGain.mjGAIN_FIXED)
+             & (model.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE)
+             & (kp > 0) & np.isclose(bias[:, 0], 0.0) & np.isclose(bias[:, 1], -kp))
+    kv = -bias[:, 2]
+    if not servo.all() or np.ptp(kp) > 1e-9 * kp.max() or np.ptp(kv) > 1e-12 or kv[0] < 0:
+        return None
+    return float(kp[0]), float(kv[0]) + 0.0   # + 0.0: no -0.0 in the YAML
 
 
 def draft_spec(model: mujoco.MjModel, name: str, mjcf: str, where: str,

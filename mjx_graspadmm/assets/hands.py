@@ -49,11 +49,17 @@ class Actuation:
       file sets 3; its Allegro file sets none.
     ctrl_limited: targets clipped to the joint ranges (sum of the ranges for a coupling), as
       the Allegro file's ``ctrlrange``; DexGraspBench's Shadow file sets no ``ctrlrange``.
+    kp: position gain of every actuator (N·m/rad), None = ``scene.eval_kp``. DexGraspBench
+      drives each hand with its MJCF's own actuators: kp 5 in its Allegro and Shadow files,
+      the MuJoCo Menagerie LEAP hand's own kp 3 for LEAP.
+    kv: velocity gain of every actuator (N·m·s/rad): the Menagerie LEAP's 0.01; 0 = none.
     """
 
     couplings: tuple[tuple[int, ...], ...] = ()
     forcerange: float | None = None
     ctrl_limited: bool = True
+    kp: float | None = None
+    kv: float = 0.0
 
 
 # One actuator per joint, targets clipped to the joint ranges, no force limit.
@@ -166,7 +172,7 @@ def resolve_hand(hand: str) -> tuple[Path, Path]:
 SPEC_KEYS = {"name", "mjcf", "root_body", "joints", "groups", "contact_candidates",
              "point_tolerance", "actuation", "templates", "demo_size", "template_dir",
              "validation_mjcf"}
-ACTUATION_KEYS = {"couplings", "forcerange", "ctrl_limited"}
+ACTUATION_KEYS = {"couplings", "forcerange", "ctrl_limited", "kp", "kv"}
 
 
 def _read_spec(spec_path: Path) -> dict:
@@ -244,13 +250,23 @@ def _actuation(raw, joints: list[str], where: str) -> Actuation:
             seen.add(j)
         couplings.append(tuple(joints.index(j) for j in group))
     force = raw.get("forcerange")
-    if force is not None and not (isinstance(force, (int, float)) and force > 0):
+    if force is not None and not _positive_number(force):
         raise HandError(f"{where}: actuation.forcerange must be a positive number or null")
     limited = raw.get("ctrl_limited", True)
     if not isinstance(limited, bool):
         raise HandError(f"{where}: actuation.ctrl_limited must be true or false")
+    kp, kv = raw.get("kp"), raw.get("kv", 0.0)
+    if kp is not None and not _positive_number(kp):
+        raise HandError(f"{where}: actuation.kp must be a positive number or null")
+    if not (_positive_number(kv) or kv == 0):
+        raise HandError(f"{where}: actuation.kv must be a number >= 0")
     return Actuation(couplings=tuple(couplings),
-                     forcerange=None if force is None else float(force), ctrl_limited=limited)
+                     forcerange=None if force is None else float(force), ctrl_limited=limited,
+                     kp=None if kp is None else float(kp), kv=float(kv))
+
+
+def _positive_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) and x > 0
 
 
 def _groups(groups_raw, body_ids: dict, where: str) -> dict[str, tuple[str, ...]]:
