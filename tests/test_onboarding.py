@@ -191,8 +191,8 @@ def test_menagerie_drafts(folder, groups, couplings, tmp_path):
     """The Menagerie Allegro (tip bodies without joints) and Shadow (a forearm and two wrist
     joints above the palm, J1 + J2 on tendons) draft into specs that load: their groups, a pad
     per finger, at least 4 palm points, the Shadow re-rooted at rh_palm with 22 joints and its 4
-    tendon couplings read off its actuators; the Allegro's one actuator gain (kp 1) read off
-    too, the Shadow's per-joint gains (0.4 to 10) left to ``scene.eval_kp``."""
+    tendon couplings read off its actuators; their gains left to ``scene.eval_kp`` (the
+    Allegro's bare kp 1 has no kv, the Shadow's differ per joint, 0.4 to 10)."""
     from mjx_graspadmm.assets.hand_draft import draft_spec
     from mjx_graspadmm.assets.link_geometry import hand_layout
     from mjx_graspadmm.grasp_io import reroot_mjcf
@@ -215,8 +215,7 @@ def test_menagerie_drafts(folder, groups, couplings, tmp_path):
     assert sum(c.endswith("_tip_pad") for c in hand.candidate_names) == len(groups) - 1
     assert sum(c.startswith("palm_") for c in hand.candidate_names) >= 4
     assert len(hand.actuation.couplings) == couplings
-    assert hand.actuation.kp == {"wonik_allegro": 1.0, "shadow_hand": None}[folder]
-    assert hand.actuation.kv == 0.0
+    assert (hand.actuation.kp, hand.actuation.kv) == (None, 0.0)
     assert draft.thumb == "th"
     if folder == "shadow_hand":
         assert hand.root_body == "rh_palm" and hand.num_joints == 22

@@ -16,8 +16,10 @@ written YAML repeats so the user can check it):
   to its range); the palm's front is the mean of that over the fingers other than the thumb.
 * actuation: J1+J2-style couplings from actuators on fixed tendons of unit coefficients, the
   actuators' force limit when all share one, whether their targets are clipped, and their
-  position and velocity gains when all are position servos of one kp and kv (DexGraspBench
-  evaluates a hand with its MJCF's own actuators, e.g. the Menagerie LEAP's kp 3, kv 0.01).
+  position and velocity gains when all are position servos of one kp and one kv > 0: a gain
+  tuned with its damping, which DexGraspBench keeps (it evaluates LEAP with the Menagerie's own
+  kp 3, kv 0.01); a bare kp it overrides (the Menagerie Allegro's 1 is 5 in its Allegro file),
+  so that one is left to ``scene.eval_kp``.
 """
 
 from __future__ import annotations
@@ -188,10 +190,8 @@ def draft_actuation(model: mujoco.MjModel, joints) -> dict | None:
         clipped.append(bool(model.actuator_ctrllimited[a]))
     out = {}
     gains = position_gains(model)
-    if gains is not None:
-        out["kp"] = gains[0]
-        if gains[1] > 0:
-            out["kv"] = gains[1]
+    if gains is not None and gains[1] > 0:
+        out["kp"], out["kv"] = gains
     if couplings:
         out["couplings"] = couplings
     if len(force) == 1:
