@@ -9,7 +9,9 @@ the built-in Allegro's fingertip templates (``scenes/templates/design_allegro.py
 The apertures scale with the hand: fractions of its reach, the open-pose length of the index
 finger from its base to its pad (the Allegro's 4, 6, 9, 12 and 15 cm are 0.27 - 1.0 of its
 15 cm). The design starts from a rest pose: the fingers' flexion joints (those with more travel
-one way than the other) a fifth of their range flexed, the thumb's joints at mid-range.
+one way than the other) a fifth of their range flexed, the thumb's joints at mid-range. Links
+closer than the design margin in that pose (a Shadow hand's fingers lie 2 - 3 mm apart) need
+only stay as far apart as there (:meth:`Designer.keep_apart_as_at`).
 """
 
 from __future__ import annotations
@@ -75,6 +77,7 @@ def design_fingertip_templates(hand_ref: str, thumb: str, out_dir: str | Path,
     fingers = [g for g in hand.groups if g not in (thumb, "palm")
                and f"{g}_tip_pad" in hand.candidate_names]
     q_rest = rest_pose(hand, joints_of, thumb)
+    designer.keep_apart_as_at(q_rest)
     span = reach(hand, model, fingers[0])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

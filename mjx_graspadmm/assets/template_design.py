@@ -87,7 +87,26 @@ class Designer:
         self.lo, self.hi = self.hand.joint_ranges[:, 0], self.hand.joint_ranges[:, 1]
         self.ties = [tuple(c) for c in self.hand.actuation.couplings if len(c) == 2]
         self._models = {}
+        self._near = (np.zeros((0, 2), int), np.zeros(0))
         self._use(None)
+
+    def keep_apart_as_at(self, q) -> list[tuple[str, str]]:
+        """From now on a pair of hand geoms closer than the margin at pose ``q`` need only stay
+        as far apart as it is there (the hand's own near-contacts, e.g. a Shadow hand's fingers
+        side by side 2 mm apart: none that a design could undo); returns their body names."""
+        self._use(None)
+        self._set(q)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        near = {}
+        for c in self.data.contact[:self.data.ncon]:
+            if c.dist < self.margin:
+                key = tuple(sorted(c.geom))
+                near[key] = min(near.get(key, np.inf), float(c.dist))
+        self._near = (np.array(list(near), int).reshape(-1, 2), np.array(list(near.values())))
+        body = self.model.geom_bodyid
+        return sorted({(self.model.body(body[a]).name, self.model.body(body[b]).name)
+                       for a, b in self._near[0]})
 
     # ------------------------------------------------------------------ models
     def _use(self, shape: Shape | None):
@@ -154,7 +173,11 @@ class Designer:
         k = self.data.ncon
         dist, geom = self.data.contact.dist[:k], self.data.contact.geom[:k]
         on_obj = (geom == self.object_geom).any(axis=1)
-        own = self.margin - dist[~on_obj]
+        pairs, rest = self._near
+        match = (np.sort(geom[~on_obj], axis=1)[:, None] == pairs[None]).all(-1)
+        limit = np.where(match.any(-1), rest[match.argmax(-1)] if len(rest) else 0.0,
+                         self.margin)
+        own = np.minimum(limit, self.margin) - dist[~on_obj]
         if self.one_sided:
             own = np.maximum(0.0, own)
         obj = np.maximum(0.0, -dist[on_obj] - CLEARANCE_TOLERANCE)
