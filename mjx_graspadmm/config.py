@@ -52,14 +52,13 @@ class ObjectConfig:
     coacd_threshold: float = 0.05
     # Preprocessing cache folder ("" = ~/.cache/mjx_graspadmm).
     cache_dir: str = ""
-    # Refinement surface: "mesh", "pieces" (union of the validation pieces) or "auto" (the
-    # union when the pieces deviate from the mesh by more than surface_tolerance, p90,
-    # normalised units: 0.01 = 1 mm at size 0.1 m). See mjx_graspadmm.assets.objects.
-    # "auto" by default: the validation collides with the pieces only, so targets on a mesh
-    # the pieces do not follow leave fingers off them (025_mug at 0.08 m: its rim stands 3 mm
-    # above its pieces; 8 of 16 refined grasps failed `contact` on the mesh, 14 of 16 passed
-    # the CPU validation on the union). Where the union would overflow the closest-point grid
-    # (the built-in mug) auto keeps the mesh.
+    # Refinement surface: "mesh", "pieces" (union of the validation pieces) or "auto" (the union
+    # when the pieces deviate from the mesh by more than surface_tolerance, p90, normalised units:
+    # 0.01 = 1 mm at size 0.1 m). See mjx_graspadmm.assets.objects. "auto" by default: the
+    # validation collides with the pieces only, so targets on a mesh the pieces do not follow leave
+    # fingers off them (025_mug at 0.08 m: its rim stands 3 mm above its pieces; 8 of 16 refined
+    # grasps failed `contact` on the mesh, 14 of 16 passed the CPU validation on the union). Where
+    # the union would overflow the closest-point grid (the built-in mug) auto keeps the mesh.
     surface: str = "auto"
     surface_tolerance: float = 0.01
 
@@ -177,12 +176,11 @@ class InitConfig:
     qp_mu_t: float = 0.0
     # Projected-gradient iterations of the (loose) QP screen at initialisation.
     qp_iterations: int = 100
-    # How the attempts are shared among the templates: "per_template" (every template its
-    # share, padded with rejected hypotheses as Dexonomy pads each template's run),
-    # "per_category" (every category its share, then every template of it), "pooled"
-    # (farthest points over all valid hypotheses: 8.8 GSR points higher on 4 shared objects
-    # with the fingertip templates), or "auto": per_category for taxonomy (type-aware)
-    # templates, else pooled.
+    # How the attempts are shared among the templates: "per_template" (every template its share,
+    # padded with rejected hypotheses as Dexonomy pads each template's run), "per_category" (every
+    # category its share, then every template of it), "pooled" (farthest points over all valid
+    # hypotheses: 8.8 GSR points higher on 4 shared objects with the fingertip templates), or
+    # "auto": per_category for taxonomy (type-aware) templates, else pooled.
     selection: str = "auto"
     # The pool the attempts are drawn from, as a multiple of ``attempts``: the valid hypotheses
     # of lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen and
@@ -282,7 +280,9 @@ class ValidateConfig:
     approach: str = "path"
     # Disturbance: steps between displacement checks (early exit), as the peers (50 x 0.004 s).
     check_every: int = 50
-    # Clarabel re-checks JAX QP values within [threshold / band, threshold * band].
+    # The QP's e: "clarabel" (float64 interior point, ~1 ms a grasp) or "jax" (batched PG).
+    qp_solver: str = "clarabel"
+    # qp_solver=jax: Clarabel re-checks values within [threshold / band, threshold * band].
     borderline_band: float = 3.0
     # The QP contact forces f* the squeeze pose is built from: "clarabel" (the interior-point
     # solution, as Dexonomy's filter: forces spread over the contacts) or "jax" (the batched

@@ -119,6 +119,7 @@ RULES: dict[str, Any] = {
     "validate.approach": _choice("path", "straight"),
     "validate.borderline_band": "ge1", "validate.max_qp_contacts": "int_pos",
     "validate.squeeze_forces": _choice("clarabel", "jax"),
+    "validate.qp_solver": _choice("clarabel", "jax"),
     "validate.hand_mjcf": "text", "validate.settle_steps": "int_nonneg",
     "validate.settle_press": "nonneg",
     "validate.external_max_penetration": "nonneg",

@@ -20,9 +20,9 @@ Per grasp, in order (the first failing stage ends it and names itself in ``Verdi
     required group (the template's fingers) has one.
 ``qp``
     the force-closure metric ``e`` of :mod:`mjx_graspadmm.quality` at the post-filter settings
-    (mu = 0.6, accept e <= 1e-3: GraspADMM), batched in JAX over all grasps that reach this
-    stage; values within a factor ``borderline_band`` of the threshold are re-solved by the
-    Clarabel reference, which decides.
+    (mu = 0.6, accept e <= 1e-3: GraspADMM), by the float64 Clarabel reference per grasp
+    (``qp_solver``), or batched in JAX over all grasps that reach this stage, values within a
+    factor ``borderline_band`` of the threshold re-solved by Clarabel.
 ``pregrasp`` / ``disturbance``
     squeeze pose, pregrasp waypoints, six-disturbance test: :mod:`mjx_graspadmm.disturbance`.
     The squeeze presses with the QP's contact forces f* (:mod:`mjx_graspadmm.validate_qp`).

@@ -1,10 +1,12 @@
 """The validation's QP stage: the force-closure metric ``e`` of the contacts MuJoCo finds, and
 the contact forces ``f*`` the squeeze pose presses with.
 
-``e`` is solved for every grasp of a batch at once in JAX (projected gradient,
-:func:`mjx_graspadmm.quality.filter_metric`; mu = 0.6, accept e <= 1e-3: GraspADMM's
-post-filter); values within a factor ``validate.borderline_band`` of the threshold are solved
-again by the float64 Clarabel reference, which decides.
+``e`` (mu = 0.6, accept e <= 1e-3: GraspADMM's post-filter) is solved per grasp by the float64
+Clarabel reference (``validate.qp_solver = "clarabel"``, default): about 1 ms a grasp on one CPU
+core, where the batched projected gradient in JAX (:func:`mjx_graspadmm.quality.filter_metric`,
+``qp_solver = "jax"``) took 45 ms a grasp on the 2-core CPU and 30 % of a validation's time.
+With ``jax``, values within a factor ``validate.borderline_band`` of the threshold are solved
+again by Clarabel, which decides.
 
 ``f*`` is not unique (any force-closing combination has ``e = 0``), and the solver's choice
 decides how hard each finger presses in the squeeze. Projected gradient stops at the first
@@ -44,18 +46,24 @@ def post_filter_qp(contacts, com, cfg: Config) -> list[tuple]:
         keep.append(order)
         k = len(order)
         P[b, :k] = points[order]; N[b, :k] = normals[order]; mask[b, :k] = True
-    e, forces = _jax_filter_metric(P, N, mask, com, qc)
+    by_jax = vc.qp_solver == "jax" or vc.squeeze_forces == "jax"
+    e, forces = (_jax_filter_metric(P, N, mask, com, qc) if by_jax
+                 else (np.full(B, np.nan), np.zeros_like(P)))
     thr, band = qc.filter_threshold, vc.borderline_band
     out = []
     for b in range(B):
         k = len(keep[b])
         eb, fb, ref = float(e[b]), forces[b, :k], False
-        if thr / band <= eb <= thr * band or not np.isfinite(eb):
+        if vc.qp_solver == "clarabel" or thr / band <= eb <= thr * band or not np.isfinite(eb):
             try:
-                eb, fb = clarabel_forces(P[b, :k], N[b, :k], com, qc)
+                eb, f_ref = clarabel_forces(P[b, :k], N[b, :k], com, qc)
                 ref = True
-            except RuntimeError:
-                pass
+                # squeeze_forces=jax keeps the projected-gradient forces of its own solve
+                fb = fb if by_jax and vc.qp_solver == "clarabel" else f_ref
+            except RuntimeError:   # Clarabel failed: the projected gradient decides
+                if not by_jax:
+                    e1, f1 = _jax_filter_metric(P[b:b + 1], N[b:b + 1], mask[b:b + 1], com, qc)
+                    eb, fb = float(e1[0]), f1[0, :k]
         if vc.squeeze_forces == "clarabel" and eb <= thr:
             try:
                 fb = clarabel_forces(P[b, :k], N[b, :k], com, qc, squeeze=True)[1]

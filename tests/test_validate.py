@@ -348,3 +348,35 @@ def test_settle_survivors_settles_once(hand):
     again = settle_survivors(val, hand, res, np.array([0]), first)
     assert again is first
     assert all(np.array_equal(res[k], saved[k]) for k in saved)
+
+
+def test_qp_stage_by_clarabel_agrees_with_the_batched_projected_gradient():
+    """``validate.qp_solver``: 96 random contact sets (3 - 11 contacts on a 4 cm ball, normals
+    into it) get the same accept / reject from Clarabel (the default, every e decided by the
+    reference) as from the batched projected gradient (measured 256 of 256), the accepted
+    ones the same squeeze forces (both from Clarabel's squeeze solve) to 1e-9 N; the
+    Clarabel path builds no JAX function."""
+    from mjx_graspadmm import validate_qp
+
+    rng = np.random.default_rng(0)
+    contacts = []
+    for _ in range(96):
+        m = int(rng.integers(3, 12))
+        n = rng.normal(size=(m, 3))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        contacts.append((-0.02 * n + rng.normal(scale=0.002, size=(m, 3)), n,
+                         rng.uniform(0, 1e-3, m)))
+    base = Config()
+    jax_cfg = dataclasses.replace(base, validate=dataclasses.replace(base.validate,
+                                                                     qp_solver="jax"))
+    compiled = dict(validate_qp._JAX_FNS)
+    by_ref = validate_qp.post_filter_qp(contacts, np.zeros(3), base)
+    assert validate_qp._JAX_FNS == compiled
+    by_pg = validate_qp.post_filter_qp(contacts, np.zeros(3), jax_cfg)
+    thr = base.quality.filter_threshold
+    assert all(r[2] for r in by_ref)
+    accept = [(a[0] <= thr, b[0] <= thr) for a, b in zip(by_ref, by_pg)]
+    assert all(x == y for x, y in accept) and 0 < sum(x for x, _ in accept) < 96
+    for a, b in zip(by_ref, by_pg):
+        if a[0] <= thr:
+            assert np.abs(a[1] - b[1]).max() < 1e-9
