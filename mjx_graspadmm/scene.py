@@ -53,7 +53,6 @@ class Scene:
       mjx_spheres: (S,) the sphere chains standing in for the hand's capsules in MJX's
         collision (optimisation scene, ``SceneConfig.mjx_capsule_spheres``); these are not
         hand geometry of their own, so the later stages skip them.
-      kp: position gain of the hand's actuators (N·m/rad).
     """
 
     model: mujoco.MjModel
@@ -68,7 +67,11 @@ class Scene:
     hand_body_ids: dict
     object_qpos_adr: int = -1
     mjx_spheres: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
-    kp: float = 0.0
+
+    @property
+    def kp(self) -> float:
+        """Position gain of the hand's actuators (N·m/rad; one for all, see ``_hand_spec``)."""
+        return float(self.model.actuator_gainprm[0, 0])
 
     def qpos_for(self, root_pos: np.ndarray, root_quat: np.ndarray,
                  joints: np.ndarray) -> np.ndarray:
@@ -250,8 +253,7 @@ def _finger_pairs(spec: mujoco.MjSpec, hand: HandAsset, links: int, cfg: SceneCo
                                   solref=list(cfg.hand_solref), solimp=list(cfg.hand_solimp))
 
 
-def _finish(spec: mujoco.MjSpec, hand: HandAsset, kp: float,
-            actuation: Actuation = PER_JOINT) -> Scene:
+def _finish(spec: mujoco.MjSpec, hand: HandAsset, actuation: Actuation = PER_JOINT) -> Scene:
     model = spec.compile()
     root_j = model.joint(ROOT_JOINT)
     jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.joint_names])
@@ -273,7 +275,7 @@ def _finish(spec: mujoco.MjSpec, hand: HandAsset, kp: float,
                  joint_qpos_adr=jq, joint_dof_adr=jd, ctrl_map=ctrl_map,
                  mocap_id=int(model.body_mocapid[model.body(MOCAP_BODY).id]), object_body=obj,
                  hand_geoms=hand_geoms, object_geoms=obj_geoms, hand_body_ids=hand_ids,
-                 object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int), kp=kp)
+                 object_qpos_adr=obj_qadr, mjx_spheres=np.array(sorted(stand_in), int))
 
 
 def _scene_spec(hand: HandAsset, name: str, kp: float, joint_margin: float | None,
@@ -322,7 +324,7 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
     if cfg.mjx_max_geom_pairs > 0:  # 0: no numeric, so MJX culls nothing
         spec.add_numeric(name="max_geom_pairs", data=[float(cfg.mjx_max_geom_pairs)])
     spec.add_numeric(name="max_contact_points", data=[float(cfg.mjx_max_contact_points)])
-    return _finish(spec, hand, cfg.opt_kp)
+    return _finish(spec, hand)
 
 
 def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: np.ndarray,
@@ -364,4 +366,4 @@ def build_evaluation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], com: n
     body.ipos = np.asarray(com, dtype=np.float64)
     body.iquat = probe.body_iquat[bid].copy()
     body.inertia = probe.body_inertia[bid] * scale
-    return _finish(spec, hand, kp, hand.actuation)
+    return _finish(spec, hand, hand.actuation)

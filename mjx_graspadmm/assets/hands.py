@@ -250,23 +250,24 @@ def _actuation(raw, joints: list[str], where: str) -> Actuation:
             seen.add(j)
         couplings.append(tuple(joints.index(j) for j in group))
     force = raw.get("forcerange")
-    if force is not None and not _positive_number(force):
+    if force is not None and not (_number(force) and force > 0):
         raise HandError(f"{where}: actuation.forcerange must be a positive number or null")
     limited = raw.get("ctrl_limited", True)
     if not isinstance(limited, bool):
         raise HandError(f"{where}: actuation.ctrl_limited must be true or false")
     kp, kv = raw.get("kp"), raw.get("kv", 0.0)
-    if kp is not None and not _positive_number(kp):
+    if kp is not None and not (_number(kp) and kp > 0):
         raise HandError(f"{where}: actuation.kp must be a positive number or null")
-    if not (_positive_number(kv) or kv == 0):
+    if not (_number(kv) and kv >= 0):
         raise HandError(f"{where}: actuation.kv must be a number >= 0")
     return Actuation(couplings=tuple(couplings),
                      forcerange=None if force is None else float(force), ctrl_limited=limited,
                      kp=None if kp is None else float(kp), kv=float(kv))
 
 
-def _positive_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) and x > 0
+def _number(x) -> bool:
+    """A finite int or float (not a bool, which YAML's true / false would give)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and bool(np.isfinite(x))
 
 
 def _groups(groups_raw, body_ids: dict, where: str) -> dict[str, tuple[str, ...]]:

@@ -95,11 +95,8 @@ class Designer:
         as far apart as it is there (the hand's own near-contacts, e.g. a Shadow hand's fingers
         side by side 2 mm apart: none that a design could undo); returns their body names."""
         self._use(None)
-        self._set(q)
-        mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_collision(self.model, self.data)
         near = {}
-        for c in self.data.contact[:self.data.ncon]:
+        for c in self._contacts(q):
             if c.dist < self.margin:
                 key = tuple(sorted(c.geom))
                 near[key] = min(near.get(key, np.inf), float(c.dist))
@@ -167,21 +164,27 @@ class Designer:
     def collisions(self, q, centre=None, axis=None):
         """(hand self-contact within the margin, object penetration beyond the tolerance),
         each the root-sum-square of the depths (0 when clear; see the class docstring)."""
-        self._set(q, centre, axis)
-        mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_collision(self.model, self.data)
-        k = self.data.ncon
-        dist, geom = self.data.contact.dist[:k], self.data.contact.geom[:k]
+        contacts = self._contacts(q, centre, axis)
+        dist, geom = contacts.dist, contacts.geom
         on_obj = (geom == self.object_geom).any(axis=1)
+        # a pair near at the rest pose (keep_apart_as_at) need only keep its rest distance,
+        # which is below the margin
         pairs, rest = self._near
         match = (np.sort(geom[~on_obj], axis=1)[:, None] == pairs[None]).all(-1)
         limit = np.where(match.any(-1), rest[match.argmax(-1)] if len(rest) else 0.0,
                          self.margin)
-        own = np.minimum(limit, self.margin) - dist[~on_obj]
+        own = limit - dist[~on_obj]
         if self.one_sided:
             own = np.maximum(0.0, own)
         obj = np.maximum(0.0, -dist[on_obj] - CLEARANCE_TOLERANCE)
         return tuple(float(np.sqrt(np.sum(np.square(d)))) if len(d) else 0.0 for d in (own, obj))
+
+    def _contacts(self, q, centre=None, axis=None):
+        """MuJoCo's contacts (within the geoms' margins) at pose ``q`` of the current model."""
+        self._set(q, centre, axis)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        return self.data.contact[:self.data.ncon]
 
     def self_collision(self, q):
         """Depth of hand self-contact within the design margin (0 when links are apart)."""
