@@ -325,8 +325,8 @@ def add_common(ap):
                     "--stride/--offset/--limit)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: built-in cylinder and mug, size 0.1, 4 attempts")
-    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="config overrides")
+    ap.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE",
+                    help="config overrides (repeatable)")
     ap.add_argument("--label", default="", help="figures under <backend>[.quick].<label>.*")
 
 
