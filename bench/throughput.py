@@ -6,22 +6,24 @@ For each B: refined candidates/s of ``admm.Refiner.refine`` (K, S as given; comp
 the GPU-filter pass fraction, and validated successes/s of the whole pipeline at that rate:
 ``min(refined/s x pass fraction, validations/s) x success fraction``, the validation rate and
 success fraction measured on a sample of the GPU survivors with every core. The CPU-MuJoCo
-implementation refines ``--cpu-batch`` of the same candidates with one thread per core.
+implementation (bench/cpu_admm.py) refines ``--cpu-per-worker`` of the same candidates in each of
+``--workers`` processes, one per core, and once in one process: their ratio per process is the
+parallel efficiency (the same load per core).
 Stage breakdown per refined candidate: initialisation, refinement (GPU, with the GPU filter),
 CPU validation, I/O (writing the object-size file); bench/admm.py splits the refinement further
 into QP, projection and mjx.step.
 
 Writes bench/results/throughput.json: ``<backend>.refined_candidates_per_s`` (best B),
-``<backend>.by_batch``, ``<backend>.cpu_mujoco_candidates_per_s``, ``gpu_over_cpu_ratio``
+``<backend>.by_batch``, ``<backend>.cpu_mujoco_candidates_per_s``, ``cpu<N>.parallel_efficiency``
+(N = worker processes), ``gpu_over_cpu_ratio``
 (GPU only), ``<backend>.stages_s_per_candidate``.
 
-    python bench/throughput.py [--batches 1024 4096 16384] [--cpu-batch 256] [--threads N]
+    python bench/throughput.py [--batches 1024 4096 16384] [--cpu-per-worker 16] [--workers N]
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time
@@ -33,7 +35,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.common import mug_case, tile, write_results  # noqa: E402
-from bench.cpu_admm import CpuAdmm  # noqa: E402
+from bench.cpu_admm import ParallelCpuAdmm  # noqa: E402
 from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm import dataset as ds  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
@@ -43,8 +45,10 @@ from mjx_graspadmm.validate import Grasps, Validator, default_workers  # noqa: E
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=None)
-    ap.add_argument("--cpu-batch", type=int, default=None)
-    ap.add_argument("--threads", type=int, default=0, help="CPU-MuJoCo threads (0 = all cores)")
+    ap.add_argument("--cpu-per-worker", type=int, default=16,
+                    help="CPU-MuJoCo candidates per worker process")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="CPU-MuJoCo worker processes (0 = all cores)")
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--validate", type=int, default=64, help="GPU survivors validated")
@@ -114,32 +118,38 @@ def io_seconds_per_candidate(res, batch):
         return (time.perf_counter() - t0) / batch
 
 
-def cpu_mujoco_rate(case, cfg, base, refiner, batches, cpu_batch, threads):
-    """(refined candidates/s, median |joint difference| to MJX in rad) of the same algorithm on
-    CPU MuJoCo with ``threads`` threads, on ``cpu_batch`` of the same candidates."""
+def cpu_mujoco_rate(case, cfg, base, refiner, batches, per_worker, workers):
+    """(refined candidates/s with ``workers`` processes on ``workers x per_worker`` of the same
+    candidates, the parallel efficiency against one process on ``per_worker`` (the same load
+    per core), median |joint difference| to MJX in rad) of the same algorithm on CPU MuJoCo."""
     hand, templates, obj = case.hand, case.templates, case.obj
-    cpu = CpuAdmm(hand, cfg, obj, threads)
-    cc = tile(base, cpu_batch)
-    small = tile(base, min(threads, cpu_batch))
-    cpu.refine(small)                                             # JAX-CPU compiles
-    t0 = time.perf_counter()
-    qpos_cpu = cpu.refine(cc)
-    cpu_rate = cpu_batch / (time.perf_counter() - t0)
+    rates = {}
+    for n in sorted({1, workers}):
+        with ParallelCpuAdmm(hand, cfg, obj, n) as cpu:
+            cc = tile(base, n * per_worker)
+            cpu.refine(cc)                        # each worker compiles for its chunk's shape
+            t0 = time.perf_counter()
+            qpos_cpu = cpu.refine(cc)
+            rates[n] = n * per_worker / (time.perf_counter() - t0)
+    efficiency = rates[workers] / (workers * rates[1])
     # agreement with the MJX result on the same candidates (float32 GPU vs float64 CPU)
-    cmp = tile(base, max(batches[0], cpu_batch))
+    B = workers * per_worker
+    cmp = tile(base, max(batches[0], B))
     res_cmp = refiner.refine(obj, cmp, templates.required[np.asarray(cmp.template)])
     jq = list(refiner.static.joint_qpos_adr)
-    dj = np.abs(qpos_cpu[:, jq] - res_cmp.joints[:cpu_batch])
-    print(f"cpu-mujoco ({threads} threads, B={cpu_batch}): {cpu_rate:.2f} refined candidates/s; "
+    dj = np.abs(qpos_cpu[:, jq] - res_cmp.joints[:B])
+    print(f"cpu-mujoco ({workers} processes, B={B}): {rates[workers]:.2f} refined candidates/s, "
+          f"1 process {rates[1]:.2f}/s, parallel efficiency {efficiency:.2f}; "
           f"median |joint difference| to MJX {np.median(dj):.4f} rad", flush=True)
-    return cpu_rate, float(np.median(dj))
+    return rates[workers], efficiency, float(np.median(dj))
 
 
 def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, t_io, cpu):
     """The figures of bench/results/throughput.json under ``key`` (the backend);
-    ``validation`` = validation_rate(...), ``cpu`` = (threads, batch, rate, joint difference)."""
+    ``validation`` = validation_rate(...), ``cpu`` = (workers, batch, rate, parallel
+    efficiency, joint difference)."""
     val_per_s, success, n_validated = validation
-    threads, cpu_batch, cpu_rate, dj = cpu
+    workers, cpu_batch, cpu_rate, efficiency, dj = cpu
     best = max(by_batch, key=by_batch.get)
     refined = by_batch[best]
     pipeline_rate = min(refined * pass_frac[best], val_per_s) * success
@@ -148,8 +158,10 @@ def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, 
         f"{key}.gpu_pass_fraction": pass_frac,
         f"{key}.validations_per_s": val_per_s, f"{key}.validated_success_fraction": success,
         f"{key}.validated_successes_per_s": pipeline_rate,
-        f"{key}.cpu_mujoco_candidates_per_s": cpu_rate, f"{key}.cpu_mujoco_threads": threads,
+        f"{key}.cpu_mujoco_candidates_per_s": cpu_rate, f"{key}.cpu_mujoco_workers": workers,
         f"{key}.cpu_mujoco_batch": cpu_batch,
+        f"cpu{workers}.cpu_mujoco_candidates_per_s": cpu_rate,
+        f"cpu{workers}.parallel_efficiency": efficiency,
         f"{key}.cpu_mujoco_median_joint_difference_rad": dj,
         f"{key}.stages_s_per_candidate": {
             "init": t_init, "refine_and_gpu_filter": 1.0 / refined,
@@ -167,8 +179,7 @@ def main(argv=None):
     backend = jax.default_backend()
     gpu = backend == "gpu"
     batches = args.batches or ([1024, 4096, 16384] if gpu else [32])
-    threads = args.threads or os.cpu_count()
-    cpu_batch = args.cpu_batch or (max(4 * threads, 64) if gpu else 32)
+    workers = args.workers or default_workers()
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
                              f"admm.substeps={args.substeps}", *args.set])
     case = mug_case(cfg)
@@ -181,9 +192,11 @@ def main(argv=None):
     # I/O: one object-size file of B_best candidates
     t_io = io_seconds_per_candidate(res_best, int(best))
     # the same algorithm on CPU MuJoCo, all cores of this machine
-    cpu_rate, dj = cpu_mujoco_rate(case, cfg, base, refiner, batches, cpu_batch, threads)
+    cpu_rate, efficiency, dj = cpu_mujoco_rate(case, cfg, base, refiner, batches,
+                                               args.cpu_per_worker, workers)
     figures = throughput_figures(backend, args, cfg, by_batch, pass_frac, validation, t_init,
-                                 t_io, (threads, cpu_batch, cpu_rate, dj))
+                                 t_io, (workers, workers * args.cpu_per_worker, cpu_rate,
+                                        efficiency, dj))
     for k, v in figures.items():
         print(k, v)
     print("wrote", write_results("throughput", backend, figures, backend))
