@@ -19,6 +19,7 @@ Writes bench/results/throughput.json: ``<backend>.refined_candidates_per_s`` (be
 (GPU only), ``<backend>.stages_s_per_candidate``.
 
     python bench/throughput.py [--batches 1024 4096 16384] [--cpu-per-worker 16] [--workers N]
+    python bench/throughput.py --cpu-only [--workers N]   # the CPU-MuJoCo figures alone
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ def parse_args(argv=None):
                     help="CPU-MuJoCo candidates per worker process")
     ap.add_argument("--workers", type=int, default=0,
                     help="CPU-MuJoCo worker processes (0 = all cores)")
+    ap.add_argument("--cpu-only", action="store_true",
+                    help="only the CPU-MuJoCo rate and parallel efficiency (cpu<N>.*)")
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--validate", type=int, default=64, help="GPU survivors validated")
@@ -132,6 +135,8 @@ def cpu_mujoco_rate(case, cfg, base, refiner, batches, per_worker, workers):
             qpos_cpu = cpu.refine(cc)
             rates[n] = n * per_worker / (time.perf_counter() - t0)
     efficiency = rates[workers] / (workers * rates[1])
+    if refiner is None:                                   # --cpu-only: no MJX comparison
+        return rates[workers], efficiency, float("nan")
     # agreement with the MJX result on the same candidates (float32 GPU vs float64 CPU)
     B = workers * per_worker
     cmp = tile(base, max(batches[0], B))
@@ -174,6 +179,17 @@ def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, 
     return figures
 
 
+def cpu_only(args, cfg, case, base, workers) -> dict:
+    """``--cpu-only``: the CPU-MuJoCo rate and parallel efficiency alone (``cpu<N>.*``)."""
+    rate, efficiency, _ = cpu_mujoco_rate(case, cfg, base, None, [], args.cpu_per_worker,
+                                          workers)
+    figures = {f"cpu{workers}.cpu_mujoco_candidates_per_s": rate,
+               f"cpu{workers}.parallel_efficiency": efficiency,
+               f"cpu{workers}.cpu_mujoco_batch": workers * args.cpu_per_worker}
+    print("wrote", write_results("throughput", f"cpu{workers}", figures, "cpu"))
+    return figures
+
+
 def main(argv=None):
     args = parse_args(argv)
     backend = jax.default_backend()
@@ -184,6 +200,8 @@ def main(argv=None):
                              f"admm.substeps={args.substeps}", *args.set])
     case = mug_case(cfg)
     base, t_init = timed_initialisation(case, cfg)
+    if args.cpu_only:
+        return cpu_only(args, cfg, case, base, workers)
     refiner = admm.Refiner(case.hand, cfg)
     by_batch, pass_frac, res_best = refine_rates(refiner, case, base, batches, backend)
     best = max(by_batch, key=by_batch.get)
