@@ -73,7 +73,10 @@ class ParallelCpuAdmm:
                 self.procs.append(p)
         finally:
             for k, v in saved.items():
-                os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+                if v is None:
+                    os.environ.pop(k)
+                else:
+                    os.environ[k] = v
         for c in self.conns:
             c.recv()
 
