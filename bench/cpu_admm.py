@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import time
 from functools import partial
 
 import jax
@@ -42,14 +41,12 @@ _WORKER_ENV = {"JAX_PLATFORMS": "cpu", "OMP_NUM_THREADS": "1",
 
 def _worker(conn, hand, cfg, obj) -> None:
     """A spawned process: a CpuAdmm on one core; refines each batch of candidates it is sent
-    (numpy pytrees) and sends back (qpos (k, nq), seconds), until it receives None."""
+    (numpy pytrees) and sends back its qpos (k, nq), until it receives None."""
     os.environ.update(_WORKER_ENV)
     cpu = CpuAdmm(hand, cfg, obj)
     conn.send("ready")
     while (cands := conn.recv()) is not None:
-        t0 = time.perf_counter()
-        q = cpu.refine(cands)
-        conn.send((q, time.perf_counter() - t0))
+        conn.send(cpu.refine(cands))
     conn.close()
 
 
@@ -86,7 +83,7 @@ class ParallelCpuAdmm:
                   if len(c)]
         for conn, idx in zip(self.conns, chunks):
             conn.send(jax.tree_util.tree_map(lambda x: x[idx], cands))
-        parts = [conn.recv()[0] for conn in self.conns[:len(chunks)]]
+        parts = [conn.recv() for conn in self.conns[:len(chunks)]]
         return np.concatenate(parts)
 
     def __enter__(self):
@@ -122,7 +119,6 @@ class CpuAdmm:
         self.tensors = jax.device_put(obj.tensors.to_jax(), cpu)
         self.center = jax.device_put(jnp.asarray(obj.center_of_mass, jnp.float32), cpu)
         self.body_ids = np.asarray([self.m.body(b).id for b in hand.body_names])
-        self.link_geom = np.asarray(st.link_geom)
         self.jq = np.asarray(st.joint_qpos_adr)
         params = admm.AdmmParams.from_config(cfg)
         tensors, center = self.tensors, self.center

@@ -149,6 +149,13 @@ def cpu_mujoco_rate(case, cfg, base, refiner, batches, per_worker, workers):
     return rates[workers], efficiency, float(np.median(dj))
 
 
+def cpu_baseline_figures(workers: int, batch: int, rate: float, efficiency: float) -> dict:
+    """The CPU-MuJoCo baseline's figures under ``cpu<workers>`` (issue 16's keys)."""
+    return {f"cpu{workers}.cpu_mujoco_candidates_per_s": rate,
+            f"cpu{workers}.parallel_efficiency": efficiency,
+            f"cpu{workers}.cpu_mujoco_batch": batch}
+
+
 def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, t_io, cpu):
     """The figures of bench/results/throughput.json under ``key`` (the backend);
     ``validation`` = validation_rate(...), ``cpu`` = (workers, batch, rate, parallel
@@ -165,8 +172,7 @@ def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, 
         f"{key}.validated_successes_per_s": pipeline_rate,
         f"{key}.cpu_mujoco_candidates_per_s": cpu_rate, f"{key}.cpu_mujoco_workers": workers,
         f"{key}.cpu_mujoco_batch": cpu_batch,
-        f"cpu{workers}.cpu_mujoco_candidates_per_s": cpu_rate,
-        f"cpu{workers}.parallel_efficiency": efficiency,
+        **cpu_baseline_figures(workers, cpu_batch, cpu_rate, efficiency),
         f"{key}.cpu_mujoco_median_joint_difference_rad": dj,
         f"{key}.stages_s_per_candidate": {
             "init": t_init, "refine_and_gpu_filter": 1.0 / refined,
@@ -183,9 +189,7 @@ def cpu_only(args, cfg, case, base, workers) -> dict:
     """``--cpu-only``: the CPU-MuJoCo rate and parallel efficiency alone (``cpu<N>.*``)."""
     rate, efficiency, _ = cpu_mujoco_rate(case, cfg, base, None, [], args.cpu_per_worker,
                                           workers)
-    figures = {f"cpu{workers}.cpu_mujoco_candidates_per_s": rate,
-               f"cpu{workers}.parallel_efficiency": efficiency,
-               f"cpu{workers}.cpu_mujoco_batch": workers * args.cpu_per_worker}
+    figures = cpu_baseline_figures(workers, workers * args.cpu_per_worker, rate, efficiency)
     print("wrote", write_results("throughput", f"cpu{workers}", figures, "cpu"))
     return figures
 

@@ -47,6 +47,8 @@ def post_filter_qp(contacts, com, cfg: Config) -> list[tuple]:
         k = len(order)
         P[b, :k] = points[order]; N[b, :k] = normals[order]; mask[b, :k] = True
     by_jax = vc.qp_solver == "jax" or vc.squeeze_forces == "jax"
+    # squeeze_forces=jax with e by Clarabel: the squeeze keeps the projected-gradient forces
+    keep_pg_forces = vc.squeeze_forces == "jax" and vc.qp_solver == "clarabel"
     e, forces = (_jax_filter_metric(P, N, mask, com, qc) if by_jax
                  else (np.full(B, np.nan), np.zeros_like(P)))
     thr, band = qc.filter_threshold, vc.borderline_band
@@ -58,8 +60,7 @@ def post_filter_qp(contacts, com, cfg: Config) -> list[tuple]:
             try:
                 eb, f_ref = clarabel_forces(P[b, :k], N[b, :k], com, qc)
                 ref = True
-                # squeeze_forces=jax keeps the projected-gradient forces of its own solve
-                fb = fb if by_jax and vc.qp_solver == "clarabel" else f_ref
+                fb = fb if keep_pg_forces else f_ref
             except RuntimeError:   # Clarabel failed: the projected gradient decides
                 if not by_jax:
                     e1, f1 = _jax_filter_metric(P[b:b + 1], N[b:b + 1], mask[b:b + 1], com, qc)
