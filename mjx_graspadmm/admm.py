@@ -11,7 +11,8 @@ Per iteration and candidate (the GraspADMM paper, Alg. 1; one function per step,
 2. hand step: the target ``t = p_o' - lam`` is re-projected onto the contact's link primitive (the
    hand point slides on its link), springs ``k_f (t - p_h)`` become joint torques through the
    point Jacobians (``qfrc_applied``), actuator targets are set to the current joints,
-   velocities zeroed, and ``S`` substeps of ``mjx.step`` run with exact hand-object collision;
+   velocities zeroed, and ``S`` substeps of ``mjx.step`` run with exact hand-object collision
+   (through :mod:`mjx_graspadmm.mjx_collision`'s exact broadphase);
 3. dual step: ``lam <- lam + (p_h - p_o')``, and with annealing any contact whose ``|lam|``
    exceeded ``lambda_reset`` before the update is reset to 0.
 
@@ -35,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_graspadmm import geometry, quality
+from mjx_graspadmm import geometry, mjx_collision, quality
 from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.assets.pieces import inflate_hull
 from mjx_graspadmm.config import Config
@@ -209,11 +210,12 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
     # substep's torques are these in either mode, so they are computed once (the cond on the
     # unbatched substep index stays a branch under vmap).
     held = spring_torques(moved)
+    budget = mjx_collision.PairBudget(cfg.scene.mjx_sphere_pairs, cfg.scene.mjx_box_pairs)
 
     def substep(d, i):
         qfrc = jax.lax.cond(i == 0, lambda d: held, lambda d: jnp.where(
             params.hold_springs, held, spring_torques(d)), d)
-        return mjx.step(mx, d.replace(qfrc_applied=qfrc)), None
+        return mjx_collision.step(mx, d.replace(qfrc_applied=qfrc), budget), None
 
     moved, _ = jax.lax.scan(substep, moved, jnp.arange(a.substeps))
     moved = mjx.kinematics(mx, moved)

@@ -2,12 +2,10 @@
 
 The defaults reproduce the GraspADMM paper and its peers' constants (Dexonomy's optimisation
 scene, initialisation and post-filters; DexGraspBench's six-disturbance evaluation); each
-section's docstring names the source of its constants.
-A config file is a mapping ``section -> {key: value}``; command-line overrides are
-``section.key=value`` strings whose values are parsed as YAML scalars/lists.
-
-Unknown sections or keys, and values of the wrong type, raise :class:`ConfigError` naming
-the offending ``section.key`` and where it came from.
+section's docstring names the source of its constants. A config file is a mapping ``section
+-> {key: value}``; command-line overrides are ``section.key=value`` strings parsed as YAML.
+Unknown sections or keys and values of the wrong type raise :class:`ConfigError` naming the
+offending ``section.key`` and where it came from.
 """
 
 from __future__ import annotations
@@ -126,14 +124,16 @@ class SceneConfig:
     object_mass: float = 0.1
     friction: float = 0.6
     torsional_friction: float = 0.02
-    # MJX collision budget (custom numerics max_geom_pairs / max_contact_points).
-    # MJX culls each group (one hand geom type x one object piece) to max_geom_pairs pairs
-    # nearest by bounding-sphere distance: for a large piece that ranks by distance to its
-    # centre, so a fingertip pressing a face near an edge was culled while idle links were
-    # kept (cracker box at 0.14 m: 3 of 16 refined grasps penetrated 2.8-3.5 mm with no MJX
-    # contact for that pair at 8). 0 = no cull: every hand geom against every piece.
+    # MJX collision budget (custom numerics max_geom_pairs / max_contact_points). MJX's own
+    # cull ranks a group's pairs by distance to a piece's centre and dropped fingertips pressing
+    # a face (cracker box at 0.14 m, 3 of 16 grasps 2.8-3.5 mm deep at 8): 0 = no MJX cull.
     mjx_max_geom_pairs: int = 0
     mjx_max_contact_points: int = 32
+    # Exact broadphase (mjx_collision): the hand-sphere / hand-box x piece pairs per candidate
+    # nearest by bounding box kept for MJX's narrowphase, exactly MJX's step while no more reach
+    # their box (refined mug: <= 70 of 1,968 spheres); 0 = every pair (mjx.step itself).
+    mjx_sphere_pairs: int = 96
+    mjx_box_pairs: int = 2
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).
     mjx_impl: str = "jax"
     # MJX has no mesh margins: the object's collision hulls are inflated by this much (m) so

@@ -87,6 +87,7 @@ RULES: dict[str, Any] = {
     "scene.eval_hand_solref": "solref", "scene.eval_hand_solimp": "solimp",
     "scene.friction": "nonneg", "scene.torsional_friction": "nonneg",
     "scene.mjx_max_geom_pairs": "int_nonneg", "scene.mjx_max_contact_points": "int_pos",
+    "scene.mjx_sphere_pairs": "int_nonneg", "scene.mjx_box_pairs": "int_nonneg",
     "scene.mjx_impl": _choice(*_MJX_IMPLS), "scene.mjx_object_inflation": "nonneg",
     "scene.mjx_capsule_spheres": "nonneg", "scene.mjx_self_collision_links": "int_nonneg",
     "init.surface_points": "int_pos", "init.rotations": "int_pos", "init.hypotheses": "int_pos",

@@ -279,3 +279,38 @@ def test_refinement_matches_the_recorded_digest(runs):
     golden.check("admm_mug_four_modes", {
         f"{mode}.{f.name}": getattr(r, f.name)
         for mode, r in res.items() for f in dataclasses.fields(r)})
+
+
+def test_broadphase_step_is_mjx_step_on_refined_grasps(setup, runs):
+    """On the refined mug grasps (hands pressing the object), one step through the exact
+    broadphase at the default pair budget (mjx_collision) equals ``mjx.step``: joints within
+    1e-6 rad, the same active contacts (depths within 1e-7 m), and no pair that reaches its
+    piece's box left out; a budget of 1 sphere pair leaves pairs out (the count can fail)."""
+    from mjx_graspadmm import mjx_collision
+
+    refiner = setup[4]
+    obj, _, res = runs
+    mx = refiner.model_for(obj)
+    st = refiner.static
+    r = res["admm"]
+    budget = mjx_collision.PairBudget(CFG.scene.mjx_sphere_pairs, CFG.scene.mjx_box_pairs)
+
+    def one(rp, rq, j):
+        d = mjx.make_data(mx)
+        q = d.qpos.at[st.root_qpos_adr:st.root_qpos_adr + 3].set(rp)
+        q = q.at[st.root_qpos_adr + 3:st.root_qpos_adr + 7].set(rq)
+        d = d.replace(qpos=q.at[jnp.asarray(st.joint_qpos_adr)].set(j))
+        ours, theirs = mjx_collision.step(mx, d, budget), mjx.step(mx, d)
+        depth = lambda x: jnp.sort(jnp.minimum(x._impl.contact.dist, 0.0))  # noqa: E731
+        return (jnp.max(jnp.abs(ours.qpos - theirs.qpos)),
+                jnp.max(jnp.abs(depth(ours) - depth(theirs))), jnp.sum(depth(theirs) < 0),
+                mjx_collision.overflow(mx, theirs, budget),   # at the step's start poses
+                mjx_collision.overflow(mx, theirs, mjx_collision.PairBudget(1, 1)))
+
+    dq, ddepth, active, left_out, left_out_of_one = jax.jit(jax.vmap(one))(
+        *(jnp.asarray(x, jnp.float32) for x in (r.root_pos, r.root_quat, r.joints)))
+    assert np.sum(active) > len(active), "the refined hands should press the mug"
+    assert float(np.max(dq)) <= 1e-6 and float(np.max(ddepth)) <= 1e-7, (np.max(dq),
+                                                                          np.max(ddepth))
+    assert all(int(np.max(v)) == 0 for v in left_out.values()), left_out
+    assert int(np.max(left_out_of_one["mjGEOM_SPHERE"])) > 0

@@ -61,6 +61,8 @@ scene.friction                     -0.6
 scene.torsional_friction           -0.02
 scene.mjx_max_geom_pairs           -1
 scene.mjx_max_contact_points       0
+scene.mjx_sphere_pairs             -1
+scene.mjx_box_pairs                -2
 scene.mjx_impl                     cuda
 scene.mjx_object_inflation         -1e-3
 scene.mjx_capsule_spheres          -0.005
