@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 from bench.common import median_time, mug_case, tile, write_results  # noqa: E402
-from mjx_graspadmm import admm, geometry, quality  # noqa: E402
+from mjx_graspadmm import admm, geometry, mjx_collision, quality  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 
 
@@ -58,8 +58,9 @@ def time_refinement(refiner, obj, cands, req, repeats):
 
 def stage_kernels(cfg, case, mx, substeps):
     """The jitted, vmapped stages alone: (QP gradient, surface projection, ``substeps`` of
-    mjx.step) over a batch."""
+    the refinement's mjx.step, through the config's pair budget) over a batch."""
     tensors, com, q = case.tensors, case.com, cfg.quality
+    budget = mjx_collision.PairBudget(cfg.scene.mjx_sphere_pairs, cfg.scene.mjx_box_pairs)
 
     @jax.jit
     def qp(p, n, m):
@@ -75,8 +76,8 @@ def stage_kernels(cfg, case, mx, substeps):
     def steps(qpos):
         def one(qp_):
             d = mjx.make_data(mx).replace(qpos=qp_)
-            d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
-                                length=substeps)
+            d, _ = jax.lax.scan(lambda d, _: (mjx_collision.step(mx, d, budget), None), d,
+                                None, length=substeps)
             return d.qpos
         return jax.vmap(one)(qpos)
     return qp, proj, steps
@@ -134,6 +135,8 @@ def report(backend, args, cfg, by_batch, splits):
                f"{key}.settings": {"iterations": args.iterations, "substeps": args.substeps,
                                    "mjx_max_geom_pairs": cfg.scene.mjx_max_geom_pairs,
                                    "mjx_max_contact_points": cfg.scene.mjx_max_contact_points,
+                                   "mjx_sphere_pairs": cfg.scene.mjx_sphere_pairs,
+                                   "mjx_box_pairs": cfg.scene.mjx_box_pairs,
                                    "pieces": cfg.objects.num_pieces,
                                    "hull_vertices": cfg.objects.gpu_max_hull_vertices,
                                    "impl": cfg.scene.mjx_impl}}
