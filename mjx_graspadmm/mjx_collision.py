@@ -92,6 +92,29 @@ def _gap(m, d, geom_type, g1, g2):
     return jnp.maximum(gap, jnp.maximum(along_piece.max(-1), along_box.max(-1)))
 
 
+def _best_face_hulls(m, d, meshes, mesh_of, g1, g2):
+    """Per sphere (g1) x piece (g2) pair, the piece as MJX's sphere-hull collider sees it, cut
+    to its face of best support. The collider finds that face (support ``(c - n r - v0) . n``
+    of the sphere centre c over the face planes), reports a separation iff its support is
+    >= 0, and clips against that face only, so it returns the same contact from the one
+    face; gathering one face per pair instead of the whole padded hull (2V-4 polygons of 20
+    vertices) is what makes the culled pairs cheap (CPU: 41 -> 12 ms for 96 pairs, B = 64).
+    The vertex and edge arrays, which that collider never reads, are left empty."""
+    normal = jnp.stack([x.face_normal for x in meshes])[mesh_of]        # (k, F, 3)
+    first = jnp.stack([x.face[:, 0] for x in meshes])[mesh_of]         # (k, F, 3)
+    pos2, mat2 = d.geom_xpos[g2], d.geom_xmat[g2]
+    centre = jnp.einsum("pji,pj->pi", mat2, d.geom_xpos[g1] - pos2)
+    low = centre[:, None] - normal * m.geom_size[g1, 0][:, None, None]
+    best = jnp.argmax(jnp.einsum("pfi,pfi->pf", low - first, normal), axis=-1)
+    face = jnp.stack([x.face for x in meshes])[mesh_of, best]          # (k, P, 3)
+    k = g1.shape[0]
+    return ConvexInfo(pos=pos2, mat=mat2, size=m.geom_size[g2],
+                      vert=jnp.zeros((k, 0, 3)), face=face[:, None],
+                      face_normal=normal[jnp.arange(k), best][:, None],
+                      edge=jnp.zeros((k, 0, 2), jnp.int32),
+                      edge_face_normal=jnp.zeros((k, 0, 2, 3)))
+
+
 def _cull_bucket(m, d, geom_type, keys, groups, k):
     """The bucket's ``k`` nearest pairs (by :func:`_gap`) through MJX's narrowphase: a
     Contact with dist, pos and frame filled in (k x the collider's contacts per pair)."""
@@ -103,16 +126,18 @@ def _cull_bucket(m, d, geom_type, keys, groups, k):
     contact = jax.tree_util.tree_map(lambda x: x[idx], contact)
     g1, g2, mesh_of = g1[idx], g2[idx], mesh_of[idx]
     meshes = [m._impl.mesh_convex[q.data_ids[1]] for q in keys]
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x)[mesh_of], *meshes)
     info1 = GeomInfo(d.geom_xpos[g1], d.geom_xmat[g1], m.geom_size[g1])
     axes1 = GeomInfo(0, 0, 0)
-    if geom_type == GeomType.BOX:  # as MJX's collider: one box shape, scaled per pair
-        info1 = mesh.box(info1)
+    if geom_type == GeomType.SPHERE:
+        info2 = _best_face_hulls(m, d, meshes, mesh_of, g1, g2)
+    else:
+        stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x)[mesh_of], *meshes)
+        info2 = ConvexInfo(pos=d.geom_xpos[g2], mat=d.geom_xmat[g2], size=m.geom_size[g2],
+                           **{f: getattr(stacked, f) for f in
+                              ("vert", "face", "face_normal", "edge", "edge_face_normal")})
+        info1 = mesh.box(info1)  # as MJX's collider: one box shape, scaled per pair
         axes1 = jax.tree_util.tree_map(lambda x: None, info1).replace(
             pos=0, mat=0, size=0, face=0, vert=0)
-    info2 = ConvexInfo(pos=d.geom_xpos[g2], mat=d.geom_xmat[g2], size=m.geom_size[g2],
-                       **{f: getattr(stacked, f) for f in
-                          ("vert", "face", "face_normal", "edge", "edge_face_normal")})
     fn, ncon = _NARROWPHASE[geom_type]
     dist, pos, normal = jax.vmap(fn, in_axes=(axes1, 0))(info1, info2)
     if ncon > 1:
