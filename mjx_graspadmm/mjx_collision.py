@@ -10,13 +10,13 @@ in a grasp only a few dozen of those pairs are anywhere near touching.
 A pair can only touch when the hand geom reaches the piece's bounding box (in the piece frame;
 the hull lies inside it): MJX's sphere-hull and hull-hull colliders report a negative distance
 only for intersecting shapes, and a contact at a non-negative distance makes no force (the
-scene has no margins: MJX's contact row is active for ``dist - margin < 0``). So per candidate
-and per hand geom type (sphere, box), this driver ranks the pairs by the distance from the hand
-geom's bounding sphere to the piece's box, keeps the ``budget`` closest and runs MJX's own
-narrowphase on those only. Whenever no more than ``budget`` pairs reach their boxes, the
-contacts that make forces are exactly MJX's driver's, and so is the step; :func:`overflow`
-counts the pairs beyond the budget (the refinement benches report it). The remaining groups
-(finger self-collision) run as in MJX.
+optimisation scene has no margins, and the bound subtracts any: MJX's contact row is active
+for ``dist - margin < 0``). So per candidate and per hand geom type (sphere, box), this
+driver ranks the pairs by the distance from the hand geom's bounding sphere to the piece's box
+(:func:`_gap`), keeps the ``budget`` closest and runs MJX's own narrowphase on those only. Whenever no more than ``budget`` pairs reach their
+boxes, the contacts that make forces are exactly MJX's driver's, and so is the step;
+:func:`overflow` counts the pairs beyond the budget (``tests/test_admm.py`` checks it on refined
+grasps). The remaining groups (finger self-collision) run as in MJX.
 
 MJX's ``forward`` is a list of stage calls; :func:`forward` is the same list with this
 collision in place of ``collision_driver.collision`` (mujoco-mjx 3.17.0, pinned).
@@ -29,6 +29,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import mujoco
+from mujoco import mjx
 from mujoco.mjx._src import (collision_driver, constraint, math, mesh, sensor, smooth,
                              solver)
 from mujoco.mjx._src import forward as mjx_forward
@@ -81,7 +82,8 @@ def _gap(m, d, geom_type, g1, g2):
     half = m.geom_aabb[g2, 3:]
     to_box = jnp.linalg.norm(jnp.maximum(jnp.abs(local) - half, 0.0), axis=-1)
     to_sphere = jnp.linalg.norm(offset, axis=-1) - m.geom_rbound[g2]
-    gap = jnp.maximum(to_box, to_sphere) - m.geom_rbound[g1]
+    margin = m.geom_margin[g1] + m.geom_margin[g2]
+    gap = jnp.maximum(to_box, to_sphere) - m.geom_rbound[g1] - margin
     if geom_type != GeomType.BOX:
         return gap
     rot = jnp.einsum("pji,pjk->pik", d.geom_xmat[g2], d.geom_xmat[g1])  # g1 axes in g2 frame
@@ -89,7 +91,7 @@ def _gap(m, d, geom_type, g1, g2):
     along_piece = jnp.abs(local) - half - jnp.einsum("pik,pk->pi", jnp.abs(rot), size)
     along_box = (jnp.abs(jnp.einsum("pik,pi->pk", rot, local)) - size
                  - jnp.einsum("pik,pi->pk", jnp.abs(rot), half))
-    return jnp.maximum(gap, jnp.maximum(along_piece.max(-1), along_box.max(-1)))
+    return jnp.maximum(gap, jnp.maximum(along_piece.max(-1), along_box.max(-1)) - margin)
 
 
 def _best_face_hulls(m, d, meshes, mesh_of, g1, g2):
@@ -228,7 +230,6 @@ def forward(m, d, budget: PairBudget):
 def step(m, d, budget: PairBudget):
     """``mjx.step`` with :func:`forward`; ``budget`` all zero is ``mjx.step`` itself."""
     if budget.spheres <= 0 and budget.boxes <= 0:
-        from mujoco import mjx
         return mjx.step(m, d)
     d = forward(m, d, budget)
     integrate = {IntegratorType.EULER: mjx_forward.euler,
