@@ -3,8 +3,8 @@ Menagerie LEAP, Allegro and Shadow models, each fitted model's deviation from it
 collision geometry, and the MJX rate of each against the built-in Allegro's.
 
 For every hand: ``python -m mjx_graspadmm.hand init <xml> --capsules`` into a temp folder
-(templates at the ``--apertures`` given, default ``mid``), then ``jax.vmap(mjx.step)`` of the
-optimisation scene over ``--worlds`` worlds (``mjx_graspadmm.hand.mjx_step_rate``; the scene
+(templates at the ``--apertures`` given, default ``mid``), then the refinement's vmapped step
+of the optimisation scene over ``--worlds`` worlds (``mjx_graspadmm.hand.mjx_step_rate``; the scene
 the refiner compiles, an object of 16 cube pieces), the built-in ``allegro_right`` timed the
 same way on the same machine. The issue's speed bar is ≥ 70 % of the built-in Allegro's rate.
 

@@ -158,19 +158,23 @@ def self_contacts(hand) -> list[tuple[str, str, float]]:
 
 
 def mjx_step_rate(hand, worlds: int, repeats: int = 3) -> float:
-    """Hand-object world steps per second of ``jax.vmap(mjx.step)`` over ``worlds`` worlds of
-    the optimisation scene (an object of 16 cube pieces, as the refiner compiles it)."""
+    """Hand-object world steps per second of the refinement's step (``mjx.step`` through
+    :mod:`mjx_graspadmm.mjx_collision` at the default pair budget), vmapped over ``worlds``
+    worlds of the optimisation scene (an object of 16 cube pieces, as the refiner compiles it)."""
     import jax
     from mujoco import mjx
 
+    from mjx_graspadmm import mjx_collision
     from mjx_graspadmm.admm import Refiner
     from mjx_graspadmm.config import Config
 
-    ref = Refiner(hand, Config())
+    cfg = Config()
+    ref = Refiner(hand, cfg)
     mx = ref.base
     d0 = mjx.make_data(mx)
     batch = jax.tree_util.tree_map(lambda x: jax.numpy.broadcast_to(x, (worlds,) + x.shape), d0)
-    step = jax.jit(jax.vmap(mjx.step, in_axes=(None, 0)))
+    budget = mjx_collision.PairBudget(cfg.scene.mjx_sphere_pairs, cfg.scene.mjx_box_pairs)
+    step = jax.jit(jax.vmap(lambda m, d: mjx_collision.step(m, d, budget), in_axes=(None, 0)))
     jax.block_until_ready(step(mx, batch))
     t0 = time.perf_counter()
     for _ in range(repeats):
