@@ -60,7 +60,7 @@ def stage_kernels(cfg, case, mx, substeps):
     """The jitted, vmapped stages alone: (QP gradient, surface projection, ``substeps`` of
     the refinement's mjx.step, through the config's pair budget) over a batch."""
     tensors, com, q = case.tensors, case.com, cfg.quality
-    budget = mjx_collision.PairBudget(cfg.scene.mjx_sphere_pairs, cfg.scene.mjx_box_pairs)
+    budget = mjx_collision.PairBudget.from_config(cfg.scene)
 
     @jax.jit
     def qp(p, n, m):

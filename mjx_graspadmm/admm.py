@@ -210,7 +210,7 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
     # substep's torques are these in either mode, so they are computed once (the cond on the
     # unbatched substep index stays a branch under vmap).
     held = spring_torques(moved)
-    budget = mjx_collision.PairBudget(cfg.scene.mjx_sphere_pairs, cfg.scene.mjx_box_pairs)
+    budget = mjx_collision.PairBudget.from_config(cfg.scene)
 
     def substep(d, i):
         qfrc = jax.lax.cond(i == 0, lambda d: held, lambda d: jnp.where(

@@ -173,7 +173,7 @@ def mjx_step_rate(hand, worlds: int, repeats: int = 3) -> float:
     mx = ref.base
     d0 = mjx.make_data(mx)
     batch = jax.tree_util.tree_map(lambda x: jax.numpy.broadcast_to(x, (worlds,) + x.shape), d0)
-    budget = mjx_collision.PairBudget(cfg.scene.mjx_sphere_pairs, cfg.scene.mjx_box_pairs)
+    budget = mjx_collision.PairBudget.from_config(cfg.scene)
     step = jax.jit(jax.vmap(lambda m, d: mjx_collision.step(m, d, budget), in_axes=(None, 0)))
     jax.block_until_ready(step(mx, batch))
     t0 = time.perf_counter()

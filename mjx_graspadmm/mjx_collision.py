@@ -13,8 +13,9 @@ only for intersecting shapes, and a contact at a non-negative distance makes no 
 optimisation scene has no margins, and the bound subtracts any: MJX's contact row is active
 for ``dist - margin < 0``). So per candidate and per hand geom type (sphere, box), this
 driver ranks the pairs by the distance from the hand geom's bounding sphere to the piece's box
-(:func:`_gap`), keeps the ``budget`` closest and runs MJX's own narrowphase on those only. Whenever no more than ``budget`` pairs reach their
-boxes, the contacts that make forces are exactly MJX's driver's, and so is the step;
+(:func:`_gap`), keeps the ``budget`` closest and runs MJX's own narrowphase on those only.
+Whenever no more than ``budget`` pairs reach their boxes, the contacts that make forces are
+exactly MJX's driver's, and so is the step;
 :func:`overflow` counts the pairs beyond the budget (``tests/test_admm.py`` checks it on refined
 grasps). The remaining groups (finger self-collision) run as in MJX.
 
@@ -49,6 +50,11 @@ class PairBudget:
 
     spheres: int = 0
     boxes: int = 0
+
+    @staticmethod
+    def from_config(scene) -> "PairBudget":
+        """The budget of a :class:`~mjx_graspadmm.config.SceneConfig`."""
+        return PairBudget(scene.mjx_sphere_pairs, scene.mjx_box_pairs)
 
     def of(self, geom_type) -> int:
         return {GeomType.SPHERE: self.spheres, GeomType.BOX: self.boxes}.get(geom_type, 0)
@@ -158,8 +164,8 @@ def collision(m, d, budget: PairBudget):
     groups = collision_driver._contact_groups(m, d)
     culled, plain = _buckets(m, groups, budget)
     contacts = {}
+    max_pairs = collision_driver._numeric(m, "max_geom_pairs")
     for key, contact in plain.items():  # as MJX: its own pair cull only where asked for
-        max_pairs = collision_driver._numeric(m, "max_geom_pairs")
         if max_pairs > -1 and contact.geom.shape[0] > max_pairs:
             pos1, pos2 = d.geom_xpos[contact.geom.T]
             size1, size2 = m.geom_rbound[contact.geom.T]

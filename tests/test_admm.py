@@ -293,7 +293,7 @@ def test_broadphase_step_is_mjx_step_on_refined_grasps(setup, runs):
     mx = refiner.model_for(obj)
     st = refiner.static
     r = res["admm"]
-    budget = mjx_collision.PairBudget(CFG.scene.mjx_sphere_pairs, CFG.scene.mjx_box_pairs)
+    budget = mjx_collision.PairBudget.from_config(CFG.scene)
 
     def one(rp, rq, j):
         d = mjx.make_data(mx)
