@@ -23,8 +23,9 @@ from mjx_graspadmm.validate import Grasps, Validator
 
 # B = 64 hangs in XLA:CPU (jax 0.10.2: every thread blocked after compile); 32 runs.
 B = 32
-CFG = load_config(None, ["admm.iterations=12", "admm.baseline_iterations=12",
-                         "init.hypotheses=512", f"init.attempts={B}", "init.align_steps=60"])
+OVERRIDES = ["admm.iterations=12", "admm.baseline_iterations=12", "init.hypotheses=512",
+             f"init.attempts={B}", "init.align_steps=60"]
+CFG = load_config(None, OVERRIDES)
 
 
 @pytest.fixture(scope="module")
@@ -314,3 +315,67 @@ def test_broadphase_step_is_mjx_step_on_refined_grasps(setup, runs):
                                                                           np.max(ddepth))
     assert all(int(np.max(v)) == 0 for v in left_out.values()), left_out
     assert int(np.max(left_out_of_one["mjGEOM_SPHERE"])) > 0
+
+
+SHARDED_SCRIPT = """
+import json, sys
+sys.path.insert(0, {repo!r})
+import jax, jax.numpy as jnp, numpy as np
+from jax.sharding import NamedSharding, PartitionSpec
+assert jax.device_count() == 2, jax.devices()
+from mjx_graspadmm import admm, init
+from mjx_graspadmm.assets.hands import load_hand
+from mjx_graspadmm.assets.procedural import builtin_object
+from mjx_graspadmm.config import load_config
+from mjx_graspadmm.run_config import make_mesh
+z = np.load({inputs!r})
+cfg = load_config(None, {overrides!r})
+c = init.Candidates(**{{k[2:]: z[k] for k in z.files if k.startswith("c_")}})
+obj = builtin_object("mug", cfg.objects).scaled(0.1)
+sh = NamedSharding(make_mesh(2), PartitionSpec("candidates"))
+two = admm.Refiner(load_hand("allegro_right"), cfg).refine(obj, jax.device_put(c, sh),
+                                                            z["required"])
+print("RESULT" + json.dumps({{k: np.asarray(getattr(two, k)).tolist() for k in {keys!r}}}))
+"""
+
+
+def test_real_refiner_sharded_over_2_devices_equals_unsharded(setup, runs, tmp_path):
+    """The refiner with the candidate axis sharded over 2 (fake CPU) devices, in a subprocess
+    (the model and mesh tensors replicated, the candidates split) against this module's
+    unsharded ADMM run of the same candidates; the pipeline's sharded test uses a stand-in
+    refiner, this one compiles the real program (once: the reference is the shared fixture)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO_ROOT
+
+    obj, c, res = runs
+    keys = ("joints", "root_pos", "object_points", "gpu_pass")
+    inputs = tmp_path / "candidates.npz"
+    np.savez(inputs, required=setup[1].required[np.asarray(c.template)],
+             **{"c_" + f.name: np.asarray(getattr(c, f.name)) for f in dataclasses.fields(c)})
+    script = SHARDED_SCRIPT.format(repo=str(REPO_ROOT), inputs=str(inputs),
+                                   overrides=OVERRIDES, keys=keys)
+    env = dict(os.environ, JAX_PLATFORMS="cpu",
+               XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_COMPILATION_CACHE_DIR=str(REPO_ROOT / ".cache" / "jax"))
+    r = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
+                       timeout=1500)
+    assert r.returncode == 0, r.stderr[-3000:]
+    two = json.loads(r.stdout.split("RESULT", 1)[1])
+    one = res["admm"]
+    # Partitioning reorders float32 reductions, and 12 iterations of contact dynamics amplify
+    # that for some candidates. Observed (32 mug candidates): 16 match to <= 2.6e-6 rad on every
+    # joint, the median candidate's worst joint differs by 1.2e-4 rad, the worst by 0.07 rad,
+    # and every GPU-filter verdict agrees. A sharding fault (a shard refining another
+    # candidate's data, an unreplicated model) moves every candidate by ~0.1 rad. Asserted:
+    # >= 12 candidates within 1e-5 rad, median <= 1e-3 rad, >= 30 of 32 verdicts the same.
+    dj = np.abs(np.asarray(one.joints) - np.asarray(two["joints"], float)).max(1)
+    assert np.sum(dj <= 1e-5) >= 12 and np.median(dj) <= 1e-3, np.sort(dj)
+    for k in ("root_pos", "object_points"):
+        d = np.abs(np.asarray(getattr(one, k)) - np.asarray(two[k], float))
+        assert np.median(d) <= 1e-4, (k, np.median(d))
+    same = np.sum(np.asarray(one.gpu_pass) == np.asarray(two["gpu_pass"]))
+    assert same >= 30, same

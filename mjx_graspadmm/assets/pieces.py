@@ -24,6 +24,7 @@ cpu_max_hull_vertices``, ``preprocess_mode="auto"``, ``resolution=2000``, MCTS d
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -143,9 +144,34 @@ def piece_mesh_deviation(tensors: MeshTensors, pieces: Sequence[np.ndarray],
         pts.append(trimesh.sample.sample_surface(
             trimesh.Trimesh(np.asarray(p), h.simplices, process=False),
             samples, seed=rng)[0])
-    hit = geometry.closest_point(tensors, jnp.asarray(np.concatenate(pts), jnp.float32))
-    signed = np.where(np.asarray(hit.inside), -1.0, 1.0) * np.asarray(hit.distance)
+    pts = np.concatenate(pts).astype(np.float32)
+    n = len(pts)
+    padded = np.concatenate([pts, np.repeat(pts[:1], -n % _DEVIATION_CHUNK, 0)])
+    fn = _signed_distance_program()
+    signed = np.concatenate([np.asarray(fn(tensors, jnp.asarray(padded[s:s + _DEVIATION_CHUNK])))
+                             for s in range(0, len(padded), _DEVIATION_CHUNK)])[:n]
     return float(np.percentile(signed, 90))
+
+
+# Points per call of the compiled signed distance: one shape serves every object (eager vmap
+# dispatched ~70 small programs per object and compiled them anew for each point count: 2.6 s
+# of the ~4 s an object took to load).
+_DEVIATION_CHUNK = 4096
+
+
+@functools.lru_cache(maxsize=1)
+def _signed_distance_program():
+    """jit of points (n, 3) -> signed distance to the surface of ``tensors`` (> 0 outside)."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_graspadmm import geometry
+
+    def signed(tensors, points):
+        hit = geometry.closest_point(tensors, points)
+        return jnp.where(hit.inside, -hit.distance, hit.distance)
+
+    return jax.jit(signed)
 
 
 def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
