@@ -173,8 +173,12 @@ def test_one_compile_serves_every_object(setup, runs):
 
 def test_mjx_hand_step_matches_cpu_mujoco(setup):
     """Same start (hand clear of the object), controls and applied forces: joints after S
-    substeps agree within 1e-3 rad between MJX and CPU MuJoCo."""
+    substeps of the refinement's step (``mjx_collision.step`` at the default pair budget)
+    agree within 1e-3 rad with CPU MuJoCo's."""
+    from mjx_graspadmm import mjx_collision
+
     hand, _, _, objs, refiner = setup
+    budget = mjx_collision.PairBudget.from_config(CFG.scene)
     obj = objs["builtin_box"].scaled(0.1)
     mx = refiner.model_for(obj)
     scene = build_optimisation_scene(
@@ -194,7 +198,7 @@ def test_mjx_hand_step_matches_cpu_mujoco(setup):
             d = mjx.make_data(mx).replace(qpos=q, ctrl=u, qfrc_applied=f)
             d = d.replace(mocap_pos=d.mocap_pos.at[0].set(q[:3]),
                           mocap_quat=d.mocap_quat.at[0].set(q[3:7]))
-            d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
+            d, _ = jax.lax.scan(lambda d, _: (mjx_collision.step(mx, d, budget), None), d, None,
                                 length=CFG.admm.substeps)
             return d.qpos
         return jax.vmap(one)(qpos, ctrl, qfrc)

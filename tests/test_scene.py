@@ -112,6 +112,11 @@ def test_loose_weld_holds_idle_root_and_yields_to_contact_on_cpu(opt_scene):
 
 
 def test_batched_mjx_step_under_jit_no_nan(opt_scene):
+    """50 steps of the refinement's step (``mjx_collision.step`` at the default pair budget),
+    4 worlds under jit: finite, fingers moving toward their targets, contacts found."""
+    from mjx_graspadmm import mjx_collision
+
+    budget = mjx_collision.PairBudget.from_config(SceneConfig())
     mx = mjx.put_model(opt_scene.model)
     q0 = _grasp_start(opt_scene)
     batch = 4
@@ -128,7 +133,7 @@ def test_batched_mjx_step_under_jit_no_nan(opt_scene):
             d = d.replace(mocap_pos=d.xpos[1][None], mocap_quat=d.xquat[1][None])
 
             def body(d, _):
-                return mjx.step(mx, d), None
+                return mjx_collision.step(mx, d, budget), None
 
             d, _ = jax.lax.scan(body, d, None, length=50)
             return d.qpos, d.qvel, jnp.min(d._impl.contact.dist)
