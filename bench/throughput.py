@@ -16,7 +16,10 @@ into QP, projection and mjx.step.
 Writes bench/results/throughput.json: ``<backend>.refined_candidates_per_s`` (best B),
 ``<backend>.by_batch``, ``<backend>.cpu_mujoco_candidates_per_s``, ``cpu<N>.parallel_efficiency``
 (N = worker processes), ``gpu_over_cpu_ratio``
-(GPU only), ``<backend>.stages_s_per_candidate``.
+(GPU only), ``<backend>.stages_s_per_candidate``; ``<backend>.compile_s`` (first call minus a
+warm call at B = 4,096, else the largest B; per B in ``compile_s_by_batch``), compiled cold into
+a new persistent-cache folder, and ``<backend>.cached_start_s``: seconds from launching the
+script again in a fresh process on that cache to its first refined batch of that B.
 
     python bench/throughput.py [--batches 1024 4096 16384] [--cpu-per-worker 16] [--workers N]
     python bench/throughput.py --cpu-only [--workers N]   # the CPU-MuJoCo figures alone
@@ -56,6 +59,11 @@ def parse_args(argv=None):
     ap.add_argument("--substeps", type=int, default=10)
     ap.add_argument("--validate", type=int, default=64, help="GPU survivors validated")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--cache-dir", default="",
+                    help="JAX persistent compile cache (default: a new empty folder, so the "
+                         "first compile is cold and the cached start reads only this run's)")
+    ap.add_argument("--first-batch", type=int, default=0, metavar="B",
+                    help="internal: refine one batch of B and print when it is done")
     return ap.parse_args(argv)
 
 
@@ -72,24 +80,57 @@ def refine_rates(refiner, case, base, batches, backend):
     """Refined candidates/s and GPU-filter pass fraction per B (keyed by str(B)), and the
     result at the fastest B. Writes ``by_batch`` after every B: a run cut short keeps it."""
     templates, obj = case.templates, case.obj
-    by_batch, pass_frac, res_best = {}, {}, None
+    by_batch, pass_frac, compile_s, res_best = {}, {}, {}, None
     for B in batches:
         cands = tile(base, B)
         req = templates.required[np.asarray(cands.template)]
         t0 = time.perf_counter()
         refiner.refine(obj, cands, req)                           # compile
-        print(f"{backend} B={B}: compile + first run {time.perf_counter() - t0:.1f} s",
-              flush=True)
+        first = time.perf_counter() - t0
+        print(f"{backend} B={B}: compile + first run {first:.1f} s", flush=True)
         t0 = time.perf_counter()
         res = refiner.refine(obj, cands, req)
         dt = time.perf_counter() - t0
+        compile_s[str(B)] = first - dt
         by_batch[str(B)] = B / dt
         pass_frac[str(B)] = float(np.mean(res.gpu_pass))
         res_best = res if res_best is None or B / dt >= max(by_batch.values()) else res_best
         print(f"{backend} B={B}: {B / dt:.1f} refined candidates/s "
               f"(gpu_pass {pass_frac[str(B)]:.2f})", flush=True)
-        write_results("throughput", backend, {f"{backend}.by_batch": dict(by_batch)}, backend)
-    return by_batch, pass_frac, res_best
+        write_results("throughput", backend, {f"{backend}.by_batch": dict(by_batch),
+                                              f"{backend}.compile_s_by_batch": dict(compile_s)},
+                      backend)
+    return by_batch, pass_frac, compile_s, res_best
+
+
+def cached_start_seconds(args, batch: int) -> float:
+    """Seconds from launching this script again (``--first-batch``: a fresh process, the
+    same JAX persistent cache) to its first refined batch of ``batch`` candidates: the start a
+    user sees on a second run. NaN (and the child's error printed) if the child failed."""
+    import os
+    import subprocess
+
+    env = dict(os.environ, XLA_PYTHON_CLIENT_PREALLOCATE="false")  # this process holds memory
+    cmd = [sys.executable, __file__, "--first-batch", str(batch), "--cache-dir", args.cache_dir,
+           "--iterations", str(args.iterations), "--substeps", str(args.substeps),
+           "--set", *args.set]
+    launched = time.time()
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    for line in r.stdout.splitlines():
+        if line.startswith("FIRST_BATCH_AT "):
+            return float(line.split()[1]) - launched
+    print("cached start failed:", r.stderr[-2000:], flush=True)
+    return float("nan")
+
+
+def first_batch(cfg, case, batch: int) -> None:
+    """``--first-batch``: initialise, refine one batch and print the wall clock time."""
+    init_fn = jax.jit(case.initialise)
+    cands = tile(init_fn(jax.random.PRNGKey(0)), batch)
+    req = case.templates.required[np.asarray(cands.template)]
+    res = admm.Refiner(case.hand, cfg).refine(case.obj, cands, req)
+    jax.block_until_ready(res.joints)
+    print(f"FIRST_BATCH_AT {time.time():.3f}", flush=True)
 
 
 def validation_rate(res, case, cfg, limit):
@@ -196,6 +237,10 @@ def cpu_only(args, cfg, case, base, workers) -> dict:
 
 def main(argv=None):
     args = parse_args(argv)
+    args.cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="throughput_jaxcache_")
+    # Before anything compiles: the cache this run writes and its --first-batch child reads.
+    jax.config.update("jax_compilation_cache_dir", args.cache_dir)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     backend = jax.default_backend()
     gpu = backend == "gpu"
     batches = args.batches or ([1024, 4096, 16384] if gpu else [32])
@@ -203,12 +248,21 @@ def main(argv=None):
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
                              f"admm.substeps={args.substeps}", *args.set])
     case = mug_case(cfg)
+    if args.first_batch:
+        return first_batch(cfg, case, args.first_batch)
     base, t_init = timed_initialisation(case, cfg)
     if args.cpu_only:
         return cpu_only(args, cfg, case, base, workers)
     refiner = admm.Refiner(case.hand, cfg)
-    by_batch, pass_frac, res_best = refine_rates(refiner, case, base, batches, backend)
+    by_batch, pass_frac, compile_s, res_best = refine_rates(refiner, case, base, batches,
+                                                            backend)
     best = max(by_batch, key=by_batch.get)
+    # issue 16's compile figures at B = 4,096 (else the largest B measured)
+    at = "4096" if "4096" in compile_s else max(compile_s, key=int)
+    starts = {f"{backend}.compile_s": compile_s[at], f"{backend}.compile_batch": int(at),
+              f"{backend}.cached_start_s": cached_start_seconds(args, int(at))}
+    print(starts, flush=True)
+    write_results("throughput", backend, starts, backend)
     # CPU validation rate and success fraction on a sample of the survivors
     validation = validation_rate(res_best, case, cfg, args.validate)
     # I/O: one object-size file of B_best candidates
@@ -219,6 +273,7 @@ def main(argv=None):
     figures = throughput_figures(backend, args, cfg, by_batch, pass_frac, validation, t_init,
                                  t_io, (workers, workers * args.cpu_per_worker, cpu_rate,
                                         efficiency, dj))
+    figures.update(starts)
     for k, v in figures.items():
         print(k, v)
     print("wrote", write_results("throughput", backend, figures, backend))
