@@ -1,5 +1,6 @@
 """The ADMM refiner on MJX (CPU, B = 32): modes, convergence, no NaN, one compile per hand,
-and the MJX hand step against CPU MuJoCo. One Refiner (one compile) is shared by all tests."""
+and the MJX hand step against CPU MuJoCo. One Refiner (one compile) is shared by all tests; the
+sharded test compiles only the sharded program, in its subprocess."""
 
 from __future__ import annotations
 
@@ -374,7 +375,7 @@ def test_real_refiner_sharded_over_2_devices_equals_unsharded(setup, runs, tmp_p
     # that for some candidates. Observed (32 mug candidates): 16 match to <= 2.6e-6 rad on every
     # joint, the median candidate's worst joint differs by 1.2e-4 rad, the worst by 0.07 rad,
     # and every GPU-filter verdict agrees. A sharding fault (a shard refining another
-    # candidate's data, an unreplicated model) moves every candidate by ~0.1 rad. Asserted:
+    # candidate's data, an unreplicated model) would move most candidates, not half. Asserted:
     # >= 12 candidates within 1e-5 rad, median <= 1e-3 rad, >= 30 of 32 verdicts the same.
     dj = np.abs(np.asarray(one.joints) - np.asarray(two["joints"], float)).max(1)
     assert np.sum(dj <= 1e-5) >= 12 and np.median(dj) <= 1e-3, np.sort(dj)
