@@ -41,6 +41,7 @@ from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.assets.pieces import inflate_hull
 from mjx_graspadmm.config import Config
 from mjx_graspadmm.gpu_filter import gpu_filter
+from mjx_graspadmm.program_cache import DiskProgram
 from mjx_graspadmm.hand_model import HandStatic, hand_world, link_closest, mjx, mjx_penetration
 from mjx_graspadmm.mjx_pieces import object_model
 from mjx_graspadmm.scene import build_optimisation_scene
@@ -329,7 +330,9 @@ class Refiner:
         # The scan length is the larger of the two modes' iteration counts, so ADMM variants
         # and the fixed-contact baseline share one compiled program.
         length = max(cfg.admm.iterations, cfg.admm.baseline_iterations)
-        self._program = jax.jit(partial(_refine, cfg, self.static, length))
+        # Its traced program persists across runs: a second run skips tracing (program_cache).
+        self._program = DiskProgram(jax.jit(partial(_refine, cfg, self.static, length)),
+                                    "refine", (cfg, self.static, length))
 
     def model_for(self, obj) -> mjx.Model:
         # Padded pieces (mask False) are tiny tetrahedra inside the object: harmless to collide.

@@ -116,7 +116,7 @@ def test_no_private_name_crosses_a_module():
 
 # The package's layers, top first (README's Layout): a module imports from its own layer or
 # those above it, so data flows one way.
-LAYERS = (("config", "config_rules", "fileio"),
+LAYERS = (("config", "config_rules", "fileio", "program_cache"),
           ("geometry", "rotations", "quality"),
           ("assets",),
           ("scene",),
