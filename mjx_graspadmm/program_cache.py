@@ -23,9 +23,9 @@ An entry is keyed by everything that decides the program without tracing it:
   ``XLA_FLAGS``, the backend and the device kind.
 
 Entries live in ``<jax_compilation_cache_dir>/mjx_graspadmm_programs``. The function runs as
-plain ``jax.jit`` in two cases: no cache folder is configured, or the call's inputs are spread
-over several devices (sharded candidates). An entry that cannot be read is reported with a
-warning and traced again.
+plain ``jax.jit`` when no cache folder is configured, when the call's inputs are spread over
+several devices (sharded candidates), or when ``jax.export`` refuses the program (reported with
+a warning). An entry that cannot be read is reported with a warning and traced again.
 """
 
 from __future__ import annotations
@@ -55,6 +55,11 @@ def _build_digest() -> str:
     h.update(f"{jax.__version__} {jaxlib.__version__} {mujoco.__version__}".encode())
     h.update(os.environ.get("XLA_FLAGS", "").encode())
     return h.hexdigest()
+
+
+def _plain(fn, treedef):
+    """``fn`` on the flat leaves of a call of structure ``treedef``."""
+    return lambda *leaves: fn(*jax.tree_util.tree_unflatten(treedef, leaves))
 
 
 def _on_several_devices(leaves) -> bool:
@@ -88,7 +93,8 @@ class DiskProgram:
             program = self._load_or_export(Path(folder) / PROGRAMS_SUBDIR, signature, args)
             self._programs[signature] = program
         call, out_tree = program
-        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+        out = call(*leaves)
+        return out if out_tree is None else jax.tree_util.tree_unflatten(out_tree, out)
 
     def _path(self, folder: Path, signature) -> Path:
         h = hashlib.sha256()
@@ -121,7 +127,12 @@ class DiskProgram:
             out_tree.append(tree)
             return tuple(out)
 
-        exported = export.export(jax.jit(flat))(*jax.tree_util.tree_leaves(args))
+        try:
+            exported = export.export(jax.jit(flat))(*jax.tree_util.tree_leaves(args))
+        except Exception as e:  # noqa: BLE001 - e.g. a custom call jax.export does not take
+            warnings.warn(f"{self.name}: program not exportable ({e!r}); it runs as jax.jit "
+                          f"and is traced in every process", stacklevel=3)
+            return _plain(self.fn, treedef), None
         try:
             folder.mkdir(parents=True, exist_ok=True)
             tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")

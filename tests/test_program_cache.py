@@ -62,3 +62,16 @@ def test_without_a_cache_folder_it_is_plain_jit(cache_dir):
     prog = _program(traces, 2.0)
     prog({"a": jnp.ones((3, 4)), "b": jnp.arange(5)}, jnp.ones((4, 2)))
     assert len(traces) == 1 and prog._cache_size() == 1 and not cache_dir.exists()
+
+
+def test_a_program_export_refuses_runs_as_jit(cache_dir):
+    """A host callback cannot be exported: the program warns once and runs as plain jit."""
+    def f(x):
+        return jax.pure_callback(np.sin, jax.ShapeDtypeStruct(x.shape, x.dtype), x) + 1.0
+    prog = DiskProgram(jax.jit(f), "callback", ("callback",))
+    x = jnp.linspace(0.0, 1.0, 4)
+    with pytest.warns(UserWarning, match="not exportable"):
+        out = prog(x)
+    np.testing.assert_allclose(np.asarray(out), np.sin(np.asarray(x)) + 1.0, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(prog(x)), np.asarray(out))   # no second warning needed
+    assert not list(cache_dir.glob("callback-*.pkl"))
