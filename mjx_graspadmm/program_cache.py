@@ -57,11 +57,6 @@ def _build_digest() -> str:
     return h.hexdigest()
 
 
-def _plain(fn, treedef):
-    """``fn`` on the flat leaves of a call of structure ``treedef``."""
-    return lambda *leaves: fn(*jax.tree_util.tree_unflatten(treedef, leaves))
-
-
 def _on_several_devices(leaves) -> bool:
     return any(len(getattr(getattr(x, "sharding", None), "device_set", ())) > 1 for x in leaves)
 
@@ -93,8 +88,9 @@ class DiskProgram:
             program = self._load_or_export(Path(folder) / PROGRAMS_SUBDIR, signature, args)
             self._programs[signature] = program
         call, out_tree = program
-        out = call(*leaves)
-        return out if out_tree is None else jax.tree_util.tree_unflatten(out_tree, out)
+        if call is None:  # not exportable: plain jit
+            return self.fn(*args)
+        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
 
     def _path(self, folder: Path, signature) -> Path:
         h = hashlib.sha256()
@@ -107,7 +103,8 @@ class DiskProgram:
         return folder / f"{self.name}-{h.hexdigest()[:40]}.pkl"
 
     def _load_or_export(self, folder: Path, signature, args):
-        """(jitted call of the exported program on the flat leaves, output tree)."""
+        """(jitted call of the exported program on the flat leaves, output tree); (None,
+        None) when ``jax.export`` refuses the program."""
         from jax import export
 
         path = self._path(folder, signature)
@@ -132,7 +129,7 @@ class DiskProgram:
         except Exception as e:  # noqa: BLE001 - e.g. a custom call jax.export does not take
             warnings.warn(f"{self.name}: program not exportable ({e!r}); it runs as jax.jit "
                           f"and is traced in every process", stacklevel=3)
-            return _plain(self.fn, treedef), None
+            return None, None
         try:
             folder.mkdir(parents=True, exist_ok=True)
             tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")

@@ -161,17 +161,15 @@ _DEVIATION_CHUNK = 4096
 
 @functools.lru_cache(maxsize=1)
 def _signed_distance_program():
-    """jit of points (n, 3) -> signed distance to the surface of ``tensors`` (> 0 outside)."""
+    """jit of points (n, 3) -> signed distance to the surface of ``tensors`` (> 0 outside):
+    ``geometry.sphere_distance`` of zero-radius spheres."""
     import jax
     import jax.numpy as jnp
 
     from mjx_graspadmm import geometry
 
-    def signed(tensors, points):
-        hit = geometry.closest_point(tensors, points)
-        return jnp.where(hit.inside, -hit.distance, hit.distance)
-
-    return jax.jit(signed)
+    return jax.jit(lambda tensors, points: geometry.sphere_distance(
+        tensors, points, jnp.zeros(points.shape[:-1])))
 
 
 def inflate_hull(vertices: np.ndarray, distance: float) -> np.ndarray:
