@@ -52,11 +52,10 @@ class ObjectConfig:
     cache_dir: str = ""
     # Refinement surface: "mesh", "pieces" (union of the validation pieces) or "auto" (the union
     # when the pieces deviate from the mesh by more than surface_tolerance, p90, normalised units:
-    # 0.01 = 1 mm at size 0.1 m). See mjx_graspadmm.assets.objects. "auto" by default: the
-    # validation collides with the pieces only, so targets on a mesh the pieces do not follow leave
-    # fingers off them (025_mug at 0.08 m: its rim stands 3 mm above its pieces; 8 of 16 refined
-    # grasps failed `contact` on the mesh, 14 of 16 passed the CPU validation on the union). Where
-    # the union would overflow the closest-point grid (the built-in mug) auto keeps the mesh.
+    # 0.01 = 1 mm at size 0.1 m; see assets.objects). The validation collides with the pieces
+    # only: targets on a mesh they do not follow leave fingers off them (025_mug 0.08 m, rim 3 mm
+    # above its pieces: 8 of 16 grasps failed `contact` on the mesh, 14 of 16 passed on the
+    # union). Where the union would overflow the closest-point grid, auto keeps the mesh.
     surface: str = "auto"
     surface_tolerance: float = 0.01
 
@@ -102,6 +101,9 @@ class SceneConfig:
     # Position-actuator gain and joint-limit margin (rad) of the optimisation scene (Dexonomy).
     opt_kp: float = 5.0
     joint_margin: float = 0.1
+    # Its Newton solver's iterations and line-search iterations (MuJoCo's 100 / 50, Dexonomy's).
+    opt_solver_iterations: int = 100
+    opt_ls_iterations: int = 50
     # Contact softness of the optimisation scene, set on the hand geoms, the object pieces
     # (MuJoCo averages the two sides) and the joint limits, as Dexonomy does.
     hand_solref: tuple[float, float] = (0.005, 1.0)
@@ -186,11 +188,9 @@ class InitConfig:
     # of lowest screen QP residual (Dexonomy keeps <= 100 per template after its QP screen and
     # draws its 10 final ones from them by farthest points); 0 = every valid hypothesis.
     selection_pool: float = 4.0
-    # The rejected hypotheses that fill the attempts when too few pass the filters: "random"
-    # (hypothesis order: random surface points) or "best" (farthest points among the
-    # max(selection_pool, 1) x attempts of lowest alignment loss, as Dexonomy's filters each
-    # keep at least their best half). Measured equal on the CPU (70 / 96 both on 6
-    # object-sizes where 63 of the 96 attempts are fill-ins: the refinement rescues either).
+    # Rejected hypotheses filling the attempts when too few pass: "random" (hypothesis order)
+    # or "best" (farthest points among the max(selection_pool, 1) x attempts of lowest alignment
+    # loss, as Dexonomy keeps each filter's best half); equal on CPU (70 / 96 both, 6 sizes).
     fill: str = "random"
 
 

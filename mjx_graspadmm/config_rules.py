@@ -81,6 +81,7 @@ RULES: dict[str, Any] = {
     "quality.filter_threshold": "nonneg",
     "scene.opt_timestep": "pos", "scene.opt_weld_torquescale": "pos",
     "scene.opt_weld_solimp": "solimp", "scene.opt_kp": "pos", "scene.joint_margin": "nonneg",
+    "scene.opt_solver_iterations": "int_pos", "scene.opt_ls_iterations": "int_pos",
     "scene.hand_solref": "solref", "scene.hand_solimp": "solimp", "scene.eval_timestep": "pos",
     "scene.eval_kp": "pos", "scene.eval_noslip_iterations": "int_nonneg",
     "scene.eval_impratio": "pos", "scene.eval_weld_solimp": "solimp", "scene.object_mass": "pos",

@@ -299,6 +299,8 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
     pyramidal cones, condim 1; ``pieces`` are convex-piece vertices (metres, object frame)."""
     spec = _scene_spec(hand, f"opt_{hand.name}", cfg.opt_kp, cfg.joint_margin, cfg.opt_timestep,
                        mujoco.mjtCone.mjCONE_PYRAMIDAL)
+    spec.option.iterations = cfg.opt_solver_iterations
+    spec.option.ls_iterations = cfg.opt_ls_iterations
     for geom in spec.geoms:
         geom.contype, geom.conaffinity, geom.condim = 1, 0, 1
         geom.solref = list(cfg.hand_solref)

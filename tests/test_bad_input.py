@@ -47,6 +47,8 @@ scene.opt_weld_torquescale         0
 scene.opt_weld_solimp              [0.01, 1.5, 1.0, 0.5, 2.0]
 scene.opt_kp                       -5
 scene.joint_margin                 -0.1
+scene.opt_solver_iterations        0
+scene.opt_ls_iterations            0
 scene.hand_solref                  [0, 1]
 scene.hand_solimp                  [0.9, 0.99, 0.001, 0.5, 0.5]
 scene.eval_timestep                inf
