@@ -1,14 +1,17 @@
 """ADMM refinement throughput: refined candidates/s at B candidates, K iterations, S substeps,
-with the time split into QP, surface projection and mjx.step.
+with the time split into QP, surface projection and mjx.step (its collision -- kinematics,
+broad and narrow phase -- and the rest: constraint build, solve, integration).
 
 The candidates come from the initialisation on the built-in mug (0.1 m), tiled to B. The split
-times each stage alone at the same batch (jitted, vmapped) and scales by its calls per
-refinement; "other" is the rest (Jacobians, link projection, bookkeeping, GPU filter).
+times each stage alone at the same batch (jitted, vmapped; the steps from the refined poses, so
+with the contacts the refinement ends in) and scales by its calls per refinement; "other" is
+the rest (Jacobians, link projection, bookkeeping, GPU filter).
 Writes bench/results/admm.json: ``<backend>.refined_candidates_per_s`` (best B),
 ``<backend>.by_batch`` (B -> candidates/s), ``<backend>.split`` (stage -> seconds per batch at
 the best B), and the MJX collision settings.
 
     python bench/admm.py [--batches 1024 4096 16384] [--iterations 50] [--substeps 10]
+    python bench/admm.py --set scene.opt_ls_iterations=8 --label ls8   # an A/B under gpu.ls8.*
 """
 
 from __future__ import annotations
@@ -56,9 +59,10 @@ def time_refinement(refiner, obj, cands, req, repeats):
     return compile_s, float(np.median(ts)), res
 
 
-def stage_kernels(cfg, case, mx, substeps):
+def stage_kernels(cfg, case, mx, substeps, joint_adr):
     """The jitted, vmapped stages alone: (QP gradient, surface projection, ``substeps`` of
-    the refinement's mjx.step, through the config's pair budget) over a batch."""
+    the refinement's mjx.step through the config's pair budget, and of its collision alone)
+    over a batch of hand poses (qpos, mocap target)."""
     tensors, com, q = case.tensors, case.com, cfg.quality
     budget = mjx_collision.PairBudget.from_config(cfg.scene)
 
@@ -72,31 +76,54 @@ def stage_kernels(cfg, case, mx, substeps):
 
     proj = jax.jit(lambda p: geometry.closest_point(tensors, p).point)
 
+    def start(qpos, mocap_pos, mocap_quat):
+        return mjx.make_data(mx).replace(qpos=qpos, ctrl=qpos[jnp.asarray(joint_adr)],
+                                         mocap_pos=mocap_pos, mocap_quat=mocap_quat)
+
     @jax.jit
-    def steps(qpos):
-        def one(qp_):
-            d = mjx.make_data(mx).replace(qpos=qp_)
-            d, _ = jax.lax.scan(lambda d, _: (mjx_collision.step(mx, d, budget), None), d,
-                                None, length=substeps)
+    def steps(qpos, mocap_pos, mocap_quat):
+        def one(*pose):
+            d, _ = jax.lax.scan(lambda d, _: (mjx_collision.step(mx, d, budget), None),
+                                start(*pose), None, length=substeps)
             return d.qpos
-        return jax.vmap(one)(qpos)
-    return qp, proj, steps
+        return jax.vmap(one)(qpos, mocap_pos, mocap_quat)
+
+    @jax.jit
+    def collide(qpos, mocap_pos, mocap_quat):
+        # kinematics + broad/narrow phase alone, substeps times; the pose moves by 1e-6 per
+        # call so XLA cannot hoist the work out of the loop.
+        def one(*pose):
+            def body(d, i):
+                d = mjx.kinematics(mx, d.replace(qpos=d.qpos + 1e-6 * i))
+                return mjx_collision.collision(mx, d, budget), None
+            d, _ = jax.lax.scan(body, start(*pose), jnp.arange(substeps, dtype=jnp.float32))
+            return d._impl.contact.dist
+        return jax.vmap(one)(qpos, mocap_pos, mocap_quat)
+    return qp, proj, steps, collide
 
 
-def stage_times(cfg, case, refiner, mx, cands, B, args):
-    """Seconds per refinement of B candidates in QP, projection and mjx.step: each stage timed
-    alone at the same batch, scaled by its calls per refinement."""
+def stage_times(cfg, case, refiner, mx, cands, res, args):
+    """Seconds per refinement of B candidates in QP, projection, mjx.step and its collision
+    (kinematics, broad and narrow phase): each stage timed alone at the same batch, the steps
+    from the refined poses ``res`` (the contacts the refinement ends in), scaled by its calls
+    per refinement."""
     pts = jnp.asarray(cands.object_points)
     nrm = jnp.asarray(cands.object_normals)
     mask = jnp.asarray(cands.mask)
-    qp, proj, steps = stage_kernels(cfg, case, mx, args.substeps)
-    qpos = np.tile(refiner.scene.qpos_for(np.array([0.2, 0, 0]), np.array([1.0, 0, 0, 0]),
-                                          np.zeros(16)), (B, 1))
+    sc = refiner.scene
+    qp, proj, steps, collide = stage_kernels(cfg, case, mx, args.substeps, sc.joint_qpos_adr)
+    qpos = np.stack([sc.qpos_for(*pose) for pose in zip(res.root_pos, res.root_quat,
+                                                         res.joints)])
+    mocap_pos = np.zeros((len(qpos), sc.model.nmocap, 3))
+    mocap_quat = np.tile([1.0, 0, 0, 0], (len(qpos), sc.model.nmocap, 1))
+    mocap_pos[:, sc.mocap_id], mocap_quat[:, sc.mocap_id] = res.root_pos, res.root_quat
+    pose = [jnp.asarray(x, jnp.float32) for x in (qpos, mocap_pos, mocap_quat)]
     K = args.iterations
     t_qp = median_time(qp, pts, nrm, mask) * 2 * K          # object step + trace
     t_proj = median_time(proj, pts) * 2 * K                  # gradient + re-projection
-    t_step = median_time(steps, jnp.asarray(qpos, jnp.float32)) * K
-    return t_qp, t_proj, t_step
+    t_step = median_time(steps, *pose) * K
+    t_collision = median_time(collide, *pose) * K
+    return t_qp, t_proj, t_step, t_collision
 
 
 def main(argv=None):
@@ -115,8 +142,10 @@ def main(argv=None):
         req = case.templates.required[np.asarray(cands.template)]
         compile_s, total, res = time_refinement(refiner, case.obj, cands, req, args.repeats)
         by_batch[str(B)] = B / total
-        t_qp, t_proj, t_step = stage_times(cfg, case, refiner, mx, cands, B, args)
+        t_qp, t_proj, t_step, t_coll = stage_times(cfg, case, refiner, mx, cands, res, args)
         splits[str(B)] = {"total": total, "qp": t_qp, "projection": t_proj, "mjx_step": t_step,
+                          "mjx_step.collision": t_coll,
+                          "mjx_step.constraint_solve_and_rest": max(t_step - t_coll, 0.0),
                           "other": max(total - t_qp - t_proj - t_step, 0.0),
                           "compile_and_first_run": compile_s}
         print(f"B={B}: {total:.2f} s/batch, {B / total:.1f} refined candidates/s; split "
@@ -139,7 +168,9 @@ def report(backend, args, cfg, by_batch, splits):
                                    "mjx_box_pairs": cfg.scene.mjx_box_pairs,
                                    "pieces": cfg.objects.num_pieces,
                                    "hull_vertices": cfg.objects.gpu_max_hull_vertices,
-                                   "impl": cfg.scene.mjx_impl}}
+                                   "impl": cfg.scene.mjx_impl,
+                                   "solver_iterations": cfg.scene.opt_solver_iterations,
+                                   "ls_iterations": cfg.scene.opt_ls_iterations}}
     print("wrote", write_results("admm", backend, figures, backend), flush=True)
 
 
