@@ -35,6 +35,7 @@ def test_optimisation_scene_follows_protocol(opt_scene):
     assert m.opt.timestep == 0.002 and np.all(m.opt.gravity == 0)
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert (m.opt.iterations, m.opt.ls_iterations) == (100, 50)   # MuJoCo's, as Dexonomy
     assert np.all(m.geom_condim == 1)
     hg, og = opt_scene.hand_geoms, opt_scene.object_geoms
     assert len(og) == 2 and len(hg) == 21
@@ -85,6 +86,16 @@ def _grasp_start(scene):
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rot.ravel())
     return scene.qpos_for(np.array([0.0611 + 0.02, 0, 0.03]), quat, np.zeros(16))
+
+
+def test_solver_budget_reaches_the_optimisation_scene_only(hand):
+    """``scene.opt_solver_iterations`` / ``opt_ls_iterations`` set the refinement scene's
+    Newton budget (here 10 / 8); the evaluation scene keeps MuJoCo's 100 / 50."""
+    cfg = SceneConfig(opt_solver_iterations=10, opt_ls_iterations=8)
+    opt = build_optimisation_scene(hand, PIECES, cfg).model.opt
+    ev = build_evaluation_scene(hand, PIECES, np.zeros(3), cfg).model.opt
+    assert (opt.iterations, opt.ls_iterations) == (10, 8)
+    assert (ev.iterations, ev.ls_iterations) == (100, 50)
 
 
 def test_loose_weld_holds_idle_root_and_yields_to_contact_on_cpu(opt_scene):
