@@ -219,7 +219,10 @@ def throughput_figures(key, args, cfg, by_batch, pass_frac, validation, t_init, 
             "init": t_init, "refine_and_gpu_filter": 1.0 / refined,
             "cpu_validation": (1.0 / val_per_s) if n_validated else float("nan"), "io": t_io},
         f"{key}.settings": {"iterations": args.iterations, "substeps": args.substeps,
-                            "hull_vertices": cfg.objects.gpu_max_hull_vertices},
+                            "hull_vertices": cfg.objects.gpu_max_hull_vertices,
+                            "solver_iterations": cfg.scene.opt_solver_iterations,
+                            "ls_iterations": cfg.scene.opt_ls_iterations,
+                            "overrides": list(args.set)},
     }
     if key == "gpu":
         figures["gpu_over_cpu_ratio"] = refined / cpu_rate
