@@ -92,9 +92,11 @@ def test_solver_budget_reaches_the_optimisation_scene_only(hand):
     """``scene.opt_solver_iterations`` / ``opt_ls_iterations`` set the refinement scene's
     Newton budget (here 10 / 8); the evaluation scene keeps MuJoCo's 100 / 50."""
     cfg = SceneConfig(opt_solver_iterations=10, opt_ls_iterations=8)
-    opt = build_optimisation_scene(hand, PIECES, cfg).model.opt
+    model = build_optimisation_scene(hand, PIECES, cfg).model
+    opt, mx_opt = model.opt, mjx.put_model(model).opt   # the refiner's MJX model carries it
     ev = build_evaluation_scene(hand, PIECES, np.zeros(3), cfg).model.opt
     assert (opt.iterations, opt.ls_iterations) == (10, 8)
+    assert (int(mx_opt.iterations), int(mx_opt.ls_iterations)) == (10, 8)
     assert (ev.iterations, ev.ls_iterations) == (100, 50)
 
 
