@@ -101,7 +101,7 @@ class SceneConfig:
     # Position-actuator gain and joint-limit margin (rad) of the optimisation scene (Dexonomy).
     opt_kp: float = 5.0
     joint_margin: float = 0.1
-    # Its Newton solver's iterations and line-search iterations (MuJoCo's 100 / 50, Dexonomy's).
+    # The optimisation scene's Newton and line-search iterations (MuJoCo's 100 / 50, Dexonomy's).
     opt_solver_iterations: int = 100
     opt_ls_iterations: int = 50
     # Contact softness of the optimisation scene, set on the hand geoms, the object pieces
