@@ -52,11 +52,11 @@ import numpy as np  # noqa: E402
 from bench.common import write_results  # noqa: E402
 from mjx_graspadmm import grasp_io  # noqa: E402
 from mjx_graspadmm.assets.hands import load_hand  # noqa: E402
-from mjx_graspadmm.config import Config  # noqa: E402
+from mjx_graspadmm.config import load_config  # noqa: E402
 from mjx_graspadmm.validate import default_workers  # noqa: E402
 
 
-def main(argv=None) -> dict:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"))
     ap.add_argument("--workers", type=int, default=0, help="0 = all cores")
@@ -69,7 +69,15 @@ def main(argv=None) -> dict:
                     help="write the grasps whose verdict differs from DexGraspBench's")
     ap.add_argument("--survivors", nargs="+", default=[], metavar="RUN_DIR",
                     help="time the GPU survivors of these finished runs instead")
-    args = ap.parse_args(argv)
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config overrides of the validation (e.g. validate.early_stop_speed=0.01)")
+    ap.add_argument("--label", default="",
+                    help="figures under cpu<N>.<label>.* (and reference.<label>.*)")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
     if args.survivors:
         return main_survivors(args)
     data = Path(args.data)
@@ -82,19 +90,19 @@ def main(argv=None) -> dict:
     if args.limit:
         records = records[:args.limit]
     t0 = time.perf_counter()
-    judged = judge(hand, records, data, workers)
+    judged = judge(hand, records, data, workers, args.set)
     elapsed = time.perf_counter() - t0
     passed = np.array([j.verdict.passed for j in judged])
     by_obj = {}
     for j in judged:
         by_obj.setdefault(j.record.obj_id, []).append(j.verdict.passed)
-    tag = cpu_tag()
+    tag, ref = cpu_tag(args.label), "reference" + (f".{args.label}" if args.label else "")
     figures = {
-        "reference.bodex_shadow_gsr": round(100.0 * float(passed.mean()), 2),
-        "reference.bodex_shadow_grasps": int(len(judged)),
-        "reference.bodex_shadow_gsr_by_object": {k: round(100.0 * float(np.mean(v)), 1)
+        f"{ref}.bodex_shadow_gsr": round(100.0 * float(passed.mean()), 2),
+        f"{ref}.bodex_shadow_grasps": int(len(judged)),
+        f"{ref}.bodex_shadow_gsr_by_object": {k: round(100.0 * float(np.mean(v)), 1)
                                                  for k, v in sorted(by_obj.items())},
-        "reference.bodex_shadow_stages": dict(Counter(
+        f"{ref}.bodex_shadow_stages": dict(Counter(
             f"{j.verdict.stage}{'' if j.verdict.direction is None else ':' + j.verdict.direction}"
             for j in judged)),
         f"{tag}.bodex.validations_per_s": round(len(judged) / elapsed, 3),
@@ -104,34 +112,34 @@ def main(argv=None) -> dict:
         [j.verdict for j in judged]).items()})
     figures.update({f"{tag}.bodex.sweep.{k}": v for k, v in sweep(
         hand, records[::max(1, len(records) // (args.sweep_limit or len(records)))], data,
-        args.sweep).items()})
+        args.sweep, args.set).items()})
     shutil.rmtree(tmp, ignore_errors=True)
     verdicts_csv = data / "reference_grasps/bodex_shadow_dexgraspbench_verdicts.csv"
     if verdicts_csv.is_file():
         root = data / "reference_grasps/bodex_shadow"
-        figures.update(compare_with_peer(judged, root, verdicts_csv, args.disagreements))
+        figures.update({k.replace("reference.", f"{ref}.", 1): v for k, v in compare_with_peer(
+            judged, root, verdicts_csv, args.disagreements).items()})
     print(json.dumps(figures, indent=2))
     print("wrote", write_results("validate", tag, figures, "cpu"))
     return figures
 
 
-def cpu_tag() -> str:
+def cpu_tag(label: str = "") -> str:
     cores = os.cpu_count() or 1
-    return "cpu2" if cores <= 2 else f"cpu{cores}"
+    return ("cpu2" if cores <= 2 else f"cpu{cores}") + (f".{label}" if label else "")
 
 
-def load_survivors(run_dirs) -> list[tuple]:
+def load_survivors(run_dirs, overrides=()) -> list[tuple]:
     """(Validator, Grasps, required groups per grasp, stages in the file) per object-size file
     of the runs, for the attempts that passed the GPU filter."""
     from mjx_graspadmm.assets.hands import validation_hand
     from mjx_graspadmm.assets.templates import run_templates, stack_templates
-    from mjx_graspadmm.config import load_config
     from mjx_graspadmm.dataset import unit_pieces
     from mjx_graspadmm.validate import Grasps, Validator
 
     units = []
     for d in map(Path, run_dirs):
-        cfg = load_config(d / "config.yaml")
+        cfg = load_config(d / "config.yaml", list(overrides))
         hand = load_hand(cfg.run.hand)
         ts = stack_templates(run_templates(hand, cfg.run.templates), hand)
         vhand = validation_hand(hand, cfg.validate.hand_mjcf)
@@ -152,7 +160,7 @@ def load_survivors(run_dirs) -> list[tuple]:
 
 def main_survivors(args) -> dict:
     """Warm validations/s of the runs' GPU survivors at each worker count."""
-    units = load_survivors(args.survivors)
+    units = load_survivors(args.survivors, args.set)
     n = sum(len(g) for _, g, _, _ in units)
     if not n:
         raise SystemExit(f"no GPU survivors in {args.survivors}")
@@ -167,7 +175,7 @@ def main_survivors(args) -> dict:
         return out
 
     sweep_fig, verdicts = timed_sweep(judge_all, n, counts, warm_up=2)
-    tag = cpu_tag()
+    tag = cpu_tag(args.label)
     stages = np.concatenate([s for *_, s in units])
     same = float(np.mean([v.stage == str(s) for v, s in zip(verdicts, stages)]))
     top = max(counts)
@@ -185,16 +193,17 @@ def main_survivors(args) -> dict:
     return figures
 
 
-def judge(hand, records, data: Path, workers: int):
-    return grasp_io.judge_external(hand, records, data / "objects/dexgraspnet", Config(),
+def judge(hand, records, data: Path, workers: int, overrides=()):
+    return grasp_io.judge_external(hand, records, data / "objects/dexgraspnet",
+                                   load_config(None, list(overrides)),
                                    workers=workers,
                                    hand_root_offset=grasp_io.BODEX_SHADOW_ROOT_OFFSET)
 
 
-def sweep(hand, records, data: Path, counts) -> dict:
+def sweep(hand, records, data: Path, counts, overrides=()) -> dict:
     """Validations/s at each worker count (after a warm-up batch) and the parallel
     efficiency against one worker."""
-    return timed_sweep(lambda n, limit=None: judge(hand, records[:limit], data, n),
+    return timed_sweep(lambda n, limit=None: judge(hand, records[:limit], data, n, overrides),
                        len(records), counts, warm_up=8)[0]
 
 

@@ -262,9 +262,8 @@ class ValidateConfig:
     pregrasp_steps: int = 20
     pregrasp_waypoints: int = 10
     workers: int = 0  # 0 = all cores
-    # Post-filter tolerances. Hand-object and hand-hand penetration deeper than this (m) is
-    # rejected (Dexonomy asks for a signed distance >= 0; 0.1 mm absorbs collision-solver noise,
-    # reported as PD 0.0).
+    # Hand-object and hand-hand penetration deeper than this (m) is rejected (Dexonomy asks for
+    # a signed distance >= 0; 0.1 mm absorbs collision-solver noise, reported as PD 0.0).
     penetration_tolerance: float = 1e-4
     # Joint angles may exceed their limits by this much (rad) before the grasp is rejected.
     joint_limit_tolerance: float = 1e-3
@@ -273,20 +272,21 @@ class ValidateConfig:
     # MuJoCo steps per waypoint while driving pregrasp -> grasp -> squeeze (peers: 10 x 10).
     approach_steps: int = 10
     approach_waypoints: int = 10
-    # The drive from the computed pregrasp: "path" (through its waypoints far -> near, one
-    # target each) or "straight" (from the farthest waypoint straight to the grasp in
-    # ``approach_waypoints`` steps: what DexGraspBench does with the one pregrasp pose its
-    # files hold, so a DexGraspBench export replays the path its verdict was judged on).
+    # The drive from the pregrasp: "path" (its waypoints far -> near, one target each) or
+    # "straight" (farthest waypoint straight to the grasp in ``approach_waypoints`` steps, as
+    # DexGraspBench drives its one pregrasp pose: an export replays its verdict's path).
     approach: str = "path"
     # Disturbance: steps between displacement checks (early exit), as the peers (50 x 0.004 s).
     check_every: int = 50
+    # A direction also ends once every dof is slower than this (m/s, rad/s) at two checks in a
+    # row, the object within half the bounds (disturbance.at_rest); 0 = always the full 2 s.
+    early_stop_speed: float = 0.0
     # The QP's e: "clarabel" (float64 interior point, ~1 ms a grasp) or "jax" (batched PG).
     qp_solver: str = "clarabel"
     # qp_solver=jax: Clarabel re-checks values within [threshold / band, threshold * band].
     borderline_band: float = 3.0
-    # The QP contact forces f* the squeeze pose is built from: "clarabel" (the interior-point
-    # solution, as Dexonomy's filter: forces spread over the contacts) or "jax" (the batched
-    # projected-gradient solution that decided e).
+    # The QP forces f* the squeeze is built from: "clarabel" (interior point, as Dexonomy's
+    # filter: spread over the contacts) or "jax" (the projected-gradient solution that decided e).
     squeeze_forces: str = "clarabel"
     # Contacts (padded) fed to the QP; the nearest ones are kept when a grasp has more.
     max_qp_contacts: int = 24

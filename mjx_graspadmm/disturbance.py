@@ -22,7 +22,9 @@ config and per-thread MuJoCo data) and runs CPU MuJoCo only.
     is deterministic, so it is simulated once and its end state restored for each direction
     (equivalent to the peers' reset-and-replay). Fails on the first direction where the object's
     frame moved >= ``max_translation`` (5 cm) or rotated >= ``max_rotation_deg`` (15 deg) from
-    its initial pose (checked every ``check_every`` steps: early exit).
+    its initial pose (checked every ``check_every`` steps: early exit). With
+    ``validate.early_stop_speed`` > 0 (default 0: always the full 2 s, as the peers) a
+    direction also ends once the scene is at rest (:func:`at_rest`).
 """
 
 from __future__ import annotations
@@ -117,6 +119,17 @@ def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray
     return steps
 
 
+def at_rest(vc, d, disp: float, rot: float) -> bool:
+    """Whether this check lets the direction end early (``validate.early_stop_speed`` > 0): every
+    degree of freedom slower than it (m/s, rad/s) and the object within half the bounds. The
+    caller asks for two checks in a row, so a turning point of an oscillation does not count.
+    The rest of the 2 s could then move the object by at most speed x 2 s (2 cm, 1.1 deg at
+    0.01) if it stayed that slow: short of the other half of the bounds."""
+    return (vc.early_stop_speed > 0 and disp < 0.5 * vc.max_translation
+            and rot < 0.5 * vc.max_rotation_deg
+            and float(np.max(np.abs(d.qvel))) < vc.early_stop_speed)
+
+
 def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarray,
                      grasp_joints: np.ndarray, squeeze_root: np.ndarray,
                      squeeze_joints: np.ndarray, tls=None):
@@ -146,7 +159,7 @@ def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarr
         mujoco.mj_setState(m, d, state, spec)
         d.xfrc_applied[:] = 0.0
         d.xfrc_applied[ob, :3] = vc.disturbance_force * np.asarray(direction, float)
-        done = 0
+        done, slow_before = 0, False
         while done < steps:
             n = min(vc.check_every, steps - done)
             mujoco.mj_step(m, d, n)
@@ -157,5 +170,9 @@ def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarr
             if not (np.isfinite(disp) and disp < vc.max_translation
                     and rot < vc.max_rotation_deg):
                 return False, name, disp, rot
+            slow = at_rest(vc, d, disp, rot)
+            if slow and slow_before:
+                break
+            slow_before = slow
         worst = (max(worst[0], disp), max(worst[1], rot))
     return True, None, worst[0], worst[1]

@@ -128,6 +128,25 @@ def test_straight_approach_is_the_peer_files_drive(box_case, hand):
     assert abs(v.rotation_deg - w.rotation_deg) < 1e-12
 
 
+def test_early_stop_at_rest_keeps_the_verdict_in_fewer_steps(box_case, hand):
+    """``validate.early_stop_speed=0.01``: the box pinch comes to rest in each direction, so
+    the test ends after 1,200 of the full 3,400 steps (measured) with the same verdict, the
+    worst displacement within 0.1 mm and the rotation within 0.5 deg of the full run's
+    (4.79 mm and 4.73 deg; 4.52 deg early: the rest of each 2 s turns it a little more)."""
+    val, grasps = box_case
+    (full,) = val.validate(grasps, required_groups=["ff", "th"], workers=1)
+    cfg = _jax_squeeze()
+    cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate,
+                                                                early_stop_speed=0.01))
+    pieces, _ = _box_grasp(hand)
+    (early,) = Validator(hand, pieces, np.zeros(3), cfg).validate(
+        grasps, required_groups=["ff", "th"], workers=1)
+    assert full.passed and early.passed and early.stage == full.stage == "ok"
+    assert early.sim_steps <= 0.4 * full.sim_steps
+    assert abs(early.displacement_m - full.displacement_m) < 1e-4
+    assert abs(early.rotation_deg - full.rotation_deg) < 0.5
+
+
 def test_box_pinch_moved_away_fails(box_case):
     val, grasps = box_case
     away = grasps.root_pos[0] / np.linalg.norm(grasps.root_pos[0])  # back from the box
