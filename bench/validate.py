@@ -3,6 +3,7 @@
     python bench/validate.py [--data ../shared/data] [--workers 0] [--limit 400]
                              [--sweep 1 2 4 8 16]
     python bench/validate.py --survivors RUN_DIR [RUN_DIR ...] [--sweep 1 2 4 8 16]
+    python bench/validate.py ... --set validate.early_stop_speed=0.01 --label early  # an A/B
 
 Judges the 400 BODex Shadow grasps (Menagerie Shadow hand without wrist joints, DexGraspNet
 objects) with the six-disturbance test and writes ``bench/results/validate.json`` (merged with an
@@ -101,7 +102,7 @@ def main(argv=None) -> dict:
         f"{ref}.bodex_shadow_gsr": round(100.0 * float(passed.mean()), 2),
         f"{ref}.bodex_shadow_grasps": int(len(judged)),
         f"{ref}.bodex_shadow_gsr_by_object": {k: round(100.0 * float(np.mean(v)), 1)
-                                                 for k, v in sorted(by_obj.items())},
+                                              for k, v in sorted(by_obj.items())},
         f"{ref}.bodex_shadow_stages": dict(Counter(
             f"{j.verdict.stage}{'' if j.verdict.direction is None else ':' + j.verdict.direction}"
             for j in judged)),
