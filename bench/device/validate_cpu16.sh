@@ -17,17 +17,19 @@ mkdir -p /tmp/data && tar xJf .devdata/validate.tar.xz -C /tmp/data || exit 1
 nproc | tee "$OUT/cores.txt"
 # The Allegro GPU survivors (issue 15's headline set): finished run folders packed here with
 #   tar cJf .devdata/survivors.tar.xz -C <parent> <run folder> ...
+# survivors_sweep LOG [bench/validate.py args]: the survivors' sweep, its validate.json kept
+survivors_sweep() {
+  local log=$1; shift
+  timeout "${SURVIVORS_TIMEOUT:-300}" python3 -u bench/validate.py --survivors /tmp/survivors/* \
+    --sweep ${SURVIVORS_SWEEP:-1 2 4 8 16} "$@" 2>&1 | tee "$OUT/$log"
+  cp bench/results/validate.json "$OUT/validate_survivors.json" 2>/dev/null
+}
 if [ -f .devdata/survivors.tar.xz ]; then
   mkdir -p /tmp/survivors && tar xJf .devdata/survivors.tar.xz -C /tmp/survivors || exit 1
-  timeout "${SURVIVORS_TIMEOUT:-300}" python3 -u bench/validate.py --survivors /tmp/survivors/* \
-    --sweep ${SURVIVORS_SWEEP:-1 2 4 8 16} 2>&1 | tee "$OUT/survivors.log"
-  cp bench/results/validate.json "$OUT/validate_survivors.json" 2>/dev/null
+  survivors_sweep survivors.log
   # EARLY_STOP=0.01: the same sweep again with validate.early_stop_speed (figures cpu16.early.*)
   if [ -n "${EARLY_STOP:-}" ]; then
-    timeout "${SURVIVORS_TIMEOUT:-300}" python3 -u bench/validate.py --survivors /tmp/survivors/* \
-      --sweep ${SURVIVORS_SWEEP:-1 2 4 8 16} --set "validate.early_stop_speed=$EARLY_STOP" \
-      --label early 2>&1 | tee "$OUT/survivors_early.log"
-    cp bench/results/validate.json "$OUT/validate_survivors.json" 2>/dev/null
+    survivors_sweep survivors_early.log --set "validate.early_stop_speed=$EARLY_STOP" --label early
   fi
 fi
 [ "${BODEX:-1}" = 1 ] || exit 0
