@@ -3,7 +3,7 @@
     python bench/validate.py [--data ../shared/data] [--workers 0] [--limit 400]
                              [--sweep 1 2 4 8 16]
     python bench/validate.py --survivors RUN_DIR [RUN_DIR ...] [--sweep 1 2 4 8 16]
-    python bench/validate.py ... --set validate.early_stop_speed=0.01 --label early  # an A/B
+    python bench/validate.py ... --set validate.early_stop_speed=0 --label full  # the full 2 s
 
 Judges the 400 BODex Shadow grasps (Menagerie Shadow hand without wrist joints, DexGraspNet
 objects) with the six-disturbance test and writes ``bench/results/validate.json`` (merged with an
@@ -71,7 +71,7 @@ def parse_args(argv=None):
     ap.add_argument("--survivors", nargs="+", default=[], metavar="RUN_DIR",
                     help="time the GPU survivors of these finished runs instead")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="config overrides of the validation (e.g. validate.early_stop_speed=0.01)")
+                    help="config overrides of the validation (e.g. validate.early_stop_speed=0)")
     ap.add_argument("--label", default="",
                     help="figures under cpu<N>.<label>.* (and reference.<label>.*)")
     return ap.parse_args(argv)

@@ -278,9 +278,10 @@ class ValidateConfig:
     approach: str = "path"
     # Disturbance: steps between displacement checks (early exit), as the peers (50 x 0.004 s).
     check_every: int = 50
-    # A direction also ends once every dof is slower than this (m/s, rad/s) at two checks in a
-    # row, the object within half the bounds (disturbance.at_rest); 0 = always the full 2 s.
-    early_stop_speed: float = 0.0
+    # A direction also ends once every dof is slower than this (m/s, rad/s) at a check and again
+    # rest_confirm_steps later, the object within half the bounds (disturbance.at_rest); 0 = off.
+    early_stop_speed: float = 0.01
+    rest_confirm_steps: int = 5
     # The QP's e: "clarabel" (float64 interior point, ~1 ms a grasp) or "jax" (batched PG).
     qp_solver: str = "clarabel"
     # qp_solver=jax: Clarabel re-checks values within [threshold / band, threshold * band].
@@ -297,11 +298,10 @@ class ValidateConfig:
     # of the same hand (same joints and bodies), e.g. the MuJoCo Menagerie model of the real
     # hand, so the grasps are free of penetration on it and replay in the peers' evaluators.
     hand_mjcf: str = ""
-    # A hand validated on another model than it was refined on (hand_mjcf, or the spec's
-    # validation_mjcf: a hand onboarded with ``hand init --capsules``) is first settled on it:
-    # this many steps of 10 MuJoCo substeps (Dexonomy's fixed-contact refinement: 20 x 10),
-    # springs (admm.spring_k) pulling each hand point settle_press (m) past its object point,
-    # the object geoms 1 mm out (scene.mjx_object_inflation); 0 = validate the refined pose.
+    # A hand validated on another model than it was refined on (hand_mjcf, or the validation_mjcf
+    # of a hand onboarded by ``hand init --capsules``) is first settled on it: this many steps of
+    # 10 substeps (Dexonomy's fixed-contact refinement: 20 x 10), springs (admm.spring_k) pulling
+    # each hand point settle_press (m) past its object point, the object geoms 1 mm out; 0 = off.
     settle_steps: int = 20
     settle_press: float = 3e-3
 

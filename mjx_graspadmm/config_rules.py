@@ -118,7 +118,7 @@ RULES: dict[str, Any] = {
     "validate.penetration_tolerance": "nonneg", "validate.joint_limit_tolerance": "nonneg",
     "validate.pregrasp_substeps": "int_pos", "validate.approach_steps": "int_pos",
     "validate.approach_waypoints": "int_pos", "validate.check_every": "int_pos",
-    "validate.early_stop_speed": "nonneg",
+    "validate.early_stop_speed": "nonneg", "validate.rest_confirm_steps": "int_pos",
     "validate.approach": _choice("path", "straight"),
     "validate.borderline_band": "ge1", "validate.max_qp_contacts": "int_pos",
     "validate.squeeze_forces": _choice("clarabel", "jax"),

@@ -22,9 +22,11 @@ config and per-thread MuJoCo data) and runs CPU MuJoCo only.
     is deterministic, so it is simulated once and its end state restored for each direction
     (equivalent to the peers' reset-and-replay). Fails on the first direction where the object's
     frame moved >= ``max_translation`` (5 cm) or rotated >= ``max_rotation_deg`` (15 deg) from
-    its initial pose (checked every ``check_every`` steps: early exit). With
-    ``validate.early_stop_speed`` > 0 (default 0: always the full 2 s, as the peers) a
-    direction also ends once the scene is at rest (:func:`at_rest`).
+    its initial pose (checked every ``check_every`` steps: early exit). A direction also ends
+    once the scene is at rest (:func:`at_rest`; ``validate.early_stop_speed`` 0.01 m/s and
+    rad/s, confirmed ``rest_confirm_steps`` = 5 steps later; 0 = always the full 2 s, as the
+    peers run it). On 720 grasps (Allegro survivors, BODex Shadow, quality records) it changed
+    no verdict; the survivors took 41 % of the full test's steps (bench/RESULTS.md, session 22).
 """
 
 from __future__ import annotations
@@ -122,12 +124,22 @@ def drive_to_squeeze(val: Validator, d, waypoints: np.ndarray, grasp: np.ndarray
 def at_rest(vc, d, disp: float, rot: float) -> bool:
     """Whether this check lets the direction end early (``validate.early_stop_speed`` > 0): every
     degree of freedom slower than it (m/s, rad/s) and the object within half the bounds. The
-    caller asks for two checks in a row, so a turning point of an oscillation does not count.
+    caller asks for it again ``rest_confirm_steps`` later, so that the turning point of an
+    oscillation does not count.
     The rest of the 2 s could then move the object by at most speed x 2 s (2 cm, 1.1 deg at
     0.01) if it stayed that slow: short of the other half of the bounds."""
     return (vc.early_stop_speed > 0 and disp < 0.5 * vc.max_translation
             and rot < 0.5 * vc.max_rotation_deg
             and float(np.max(np.abs(d.qvel))) < vc.early_stop_speed)
+
+
+def _next_check(vc, done: int, slow_before: bool) -> int:
+    """Steps to the next check: ``rest_confirm_steps`` after a check that found the scene at rest
+    (the confirmation), else to the next multiple of ``check_every``, so the bound checks stay
+    on the peers' cadence (every 50 steps) whatever confirmations came between."""
+    if slow_before:
+        return max(1, min(vc.rest_confirm_steps, vc.check_every))
+    return vc.check_every - done % vc.check_every
 
 
 def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarray,
@@ -161,7 +173,7 @@ def disturbance_test(val: Validator, waypoints: np.ndarray, grasp_root: np.ndarr
         d.xfrc_applied[ob, :3] = vc.disturbance_force * np.asarray(direction, float)
         done, slow_before = 0, False
         while done < steps:
-            n = min(vc.check_every, steps - done)
+            n = min(_next_check(vc, done, slow_before), steps - done)
             mujoco.mj_step(m, d, n)
             tls.steps += n
             done += n

@@ -126,6 +126,7 @@ validate.approach_waypoints        0
 validate.approach                  curved
 validate.check_every               0
 validate.early_stop_speed          -1
+validate.rest_confirm_steps        0
 validate.qp_solver                 cvxopt
 validate.borderline_band           0.5
 validate.squeeze_forces            cvxpy

@@ -128,23 +128,33 @@ def test_straight_approach_is_the_peer_files_drive(box_case, hand):
     assert abs(v.rotation_deg - w.rotation_deg) < 1e-12
 
 
-def test_early_stop_at_rest_keeps_the_verdict_in_fewer_steps(box_case, hand):
-    """``validate.early_stop_speed=0.01``: the box pinch comes to rest in each direction, so
-    the test ends after 1,200 of the full 3,400 steps (measured) with the same verdict, the
-    worst displacement within 0.1 mm and the rotation within 0.5 deg of the full run's
-    (4.79 mm and 4.73 deg; 4.52 deg early: the rest of each 2 s turns it a little more)."""
-    val, grasps = box_case
-    (full,) = val.validate(grasps, required_groups=["ff", "th"], workers=1)
+def _box_validate(hand, grasps, **validate):
+    """The box pinch (``_jax_squeeze``) validated with these ``validate`` keys."""
     cfg = _jax_squeeze()
-    cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate,
-                                                                early_stop_speed=0.01))
+    cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate, **validate))
     pieces, _ = _box_grasp(hand)
-    (early,) = Validator(hand, pieces, np.zeros(3), cfg).validate(
+    (v,) = Validator(hand, pieces, np.zeros(3), cfg).validate(
         grasps, required_groups=["ff", "th"], workers=1)
-    assert full.passed and early.passed and early.stage == full.stage == "ok"
-    assert early.sim_steps <= 0.4 * full.sim_steps
-    assert abs(early.displacement_m - full.displacement_m) < 1e-4
-    assert abs(early.rotation_deg - full.rotation_deg) < 0.5
+    return v
+
+
+def test_early_stop_at_rest_keeps_the_verdict_in_fewer_steps(box_case, hand):
+    """``validate.early_stop_speed=0.01``: the box pinch comes to rest in each direction. With the
+    confirming check ``rest_confirm_steps`` = 50 steps later (two checks in a row) the test ends
+    after 1,200 of the full 3,400 steps (measured); 5 steps later, after 930. Each keeps the
+    verdict, the worst displacement within 0.1 mm and the rotation within 0.5 deg of the full
+    run's (4.79 mm and 4.73 deg; 4.52 and 4.43 deg early: the rest of each 2 s turns it a little
+    more)."""
+    _, grasps = box_case
+    full = _box_validate(hand, grasps, early_stop_speed=0.0)
+    two_checks = _box_validate(hand, grasps, early_stop_speed=0.01, rest_confirm_steps=50)
+    confirm5 = _box_validate(hand, grasps, early_stop_speed=0.01, rest_confirm_steps=5)
+    assert full.sim_steps == 3400 and two_checks.sim_steps <= 0.4 * full.sim_steps
+    assert confirm5.sim_steps <= two_checks.sim_steps - 6 * 40  # 45 steps a direction sooner
+    for early in (two_checks, confirm5):
+        assert full.passed and early.passed and early.stage == full.stage == "ok"
+        assert abs(early.displacement_m - full.displacement_m) < 1e-4
+        assert abs(early.rotation_deg - full.rotation_deg) < 0.5
 
 
 def test_box_pinch_moved_away_fails(box_case):
