@@ -33,10 +33,12 @@ External grasps (peer files, ``filters=False``) come with their own pregrasp and
 only penetration deeper than ``external_max_penetration`` is rejected before the disturbance test,
 as DexGraspBench does.
 
-Parallelism (``workers``, 0 = all cores): the cheap filter probes run in a thread pool (one MjData
-and private model copies per thread); the simulations (pregrasp and disturbance test) run in a
-forked process pool (:mod:`mjx_graspadmm.validate_pool`), because these bindings were measured
-to hold the GIL in ``mj_step`` (no speed-up from threads).
+Parallelism (``workers``, 0 = all cores): a forked process pool
+(:mod:`mjx_graspadmm.validate_pool`), because these bindings were measured to hold the GIL in
+``mj_step`` (no speed-up from threads). With the QP in Clarabel (the default) each worker
+judges a grasp whole (filters, QP, simulations), so nothing serial is left in the parent. With a
+QP in JAX, which the forked workers must not run, the filter probes run in a thread pool here,
+the QP batched here, and only the simulations (pregrasp and disturbance test) in the workers.
 """
 
 from __future__ import annotations
@@ -56,6 +58,9 @@ from mjx_graspadmm.assets.hands import HandAsset
 from mjx_graspadmm.config import Config
 from mjx_graspadmm.scene import build_evaluation_scene, build_optimisation_scene
 from mjx_graspadmm.validate_pool import default_workers, simulate_in_processes
+
+# A worker's verdict asking the parent to judge the grasp again (Clarabel failed in the worker).
+NEEDS_PARENT = "needs_parent"
 
 @dataclasses.dataclass
 class Grasps:
@@ -287,11 +292,44 @@ class Validator:
         return v, pr
 
     # ------------------------------------------------------------------ stage 2: QP
-    def _qp(self, probes: list[Probe]) -> list[tuple]:
+    def _qp(self, probes: list[Probe], jax_fallback: bool = True) -> list[tuple]:
         """(e, contact forces (m, 3) into the object, decided_by_reference, the contacts used)
         per probe: :func:`mjx_graspadmm.validate_qp.post_filter_qp`."""
         return validate_qp.post_filter_qp([(pr.points, pr.normals, pr.dists) for pr in probes],
-                                          self.com, self.cfg)
+                                          self.com, self.cfg, jax_fallback=jax_fallback)
+
+    def _apply_qp(self, v: Verdict, qp: tuple, seconds: float) -> None:
+        """Record the QP's ``e`` on ``v``; stage ``qp`` when it exceeds the threshold."""
+        thr = self.cfg.quality.filter_threshold
+        v.seconds["qp"] = seconds
+        v.metric, v.metric_reference = qp[0], qp[2]
+        if not qp[0] <= thr:
+            v.stage = "qp"
+            v.detail = f"QP metric {qp[0]:.3g} > {thr:g}"
+
+    def _judged_in_workers(self, filters: bool) -> bool:
+        """Whether a worker process can judge a grasp whole: its QP needs no JAX (Clarabel for
+        both e and f*, the defaults), since the forked workers must not run JAX."""
+        vc = self.vcfg
+        return not filters or (vc.qp_solver == "clarabel" and vc.squeeze_forces == "clarabel")
+
+    def judge_one(self, grasps: Grasps, i: int, blank: Verdict, required: Sequence[str],
+                  filters: bool) -> Verdict:
+        """Filters, QP and simulations of grasp ``i`` in one call: a worker's whole job when
+        :meth:`_judged_in_workers` (``blank`` is the pool's stand-in should the worker die). A
+        Clarabel failure returns stage ``NEEDS_PARENT``: the parent judges that grasp again,
+        with the projected-gradient fallback in JAX."""
+        v, pr = self._filter_one(grasps, i, required, filters)
+        qp = None
+        if filters and not v.stage:
+            t0 = time.perf_counter()
+            try:
+                (qp,) = self._qp([pr], jax_fallback=False)
+            except validate_qp.ClarabelFailed:
+                v.stage = NEEDS_PARENT
+                return v
+            self._apply_qp(v, qp, time.perf_counter() - t0)
+        return v if v.stage else self.simulate_one(grasps, i, v, pr, qp)
 
     # ------------------------------------------------------------------ stage 3 per grasp
     def simulate_one(self, grasps: Grasps, i: int, v: Verdict, pr: Probe, qp) -> Verdict:
@@ -358,6 +396,24 @@ class Validator:
             grasps = dataclasses.replace(grasps, pregrasp=np.concatenate(
                 [grasps.root_pos, grasps.root_quat, grasps.joints], 1)[:, None])
         nw = min(default_workers(workers or self.vcfg.workers), n)
+        if nw == 1 or not self._judged_in_workers(filters):
+            return self._validate_here(grasps, req, filters, nw)
+        # Each worker judges its grasp whole, so the parent's serial share (filters and QP,
+        # ~4 % of a grasp's time) does not cap the speed-up on many cores.
+        jobs = [(i, Verdict(passed=False, stage=""), req[i], filters) for i in range(n)]
+        out = simulate_in_processes(self, grasps, jobs, nw, method="judge_one")
+        redo = [i for i, v in enumerate(out) if v.stage == NEEDS_PARENT]
+        if redo:
+            again = self._validate_here(grasps.subset(np.asarray(redo)),
+                                        [req[i] for i in redo], filters, nw)
+            for i, v in zip(redo, again):
+                out[i] = v
+        return out
+
+    def _validate_here(self, grasps: Grasps, req: list, filters: bool, nw: int) -> list:
+        """Filters (threads) and the batched QP in this process, simulations in ``nw`` forked
+        workers: the path of a QP in JAX (``validate.qp_solver`` or ``squeeze_forces``)."""
+        n = len(grasps)
         with ThreadPoolExecutor(nw) as pool:
             stage1 = list(pool.map(lambda i: self._filter_one(grasps, i, req[i], filters),
                                    range(n)))
@@ -367,14 +423,8 @@ class Validator:
                 t_qp = time.perf_counter()
                 res = self._qp([stage1[i][1] for i in todo])
                 t_qp = (time.perf_counter() - t_qp) / len(todo)
-                thr = self.cfg.quality.filter_threshold
                 for i, r in zip(todo, res):
-                    v = stage1[i][0]
-                    v.seconds["qp"] = t_qp
-                    v.metric, v.metric_reference = r[0], r[2]
-                    if not r[0] <= thr:
-                        v.stage = "qp"
-                        v.detail = f"QP metric {r[0]:.3g} > {thr:g}"
+                    self._apply_qp(stage1[i][0], r, t_qp)
                     qps[i] = r
                 todo = [i for i in todo if not stage1[i][0].stage]
         # The simulations hold the GIL in these bindings, so they run in forked processes

@@ -34,10 +34,11 @@ def default_workers(workers: int = 0) -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def simulate_in_processes(validator: Validator, grasps: Grasps, jobs: list,
-                          nproc: int) -> list[Verdict]:
-    """``validator.simulate_one(grasps, *job)`` for every job, in a forked pool of ``nproc``
-    processes (see the module docstring for what happens when a worker dies)."""
+def simulate_in_processes(validator: Validator, grasps: Grasps, jobs: list, nproc: int,
+                          method: str = "simulate_one") -> list[Verdict]:
+    """``validator.<method>(grasps, *job)`` for every job (``job[1]`` its Verdict, the stand-in
+    if the worker dies), in a forked pool of ``nproc`` processes (see the module docstring for
+    what happens when a worker dies)."""
     global _ACTIVE
     ctx = multiprocessing.get_context("fork")
     started = ctx.RawArray("b", len(jobs))  # 1 = a worker began this grasp
@@ -52,7 +53,7 @@ def simulate_in_processes(validator: Validator, grasps: Grasps, jobs: list,
                 except BrokenProcessPool:
                     pass
 
-    _ACTIVE = (validator, grasps, jobs, started)
+    _ACTIVE = (validator, grasps, jobs, started, method)
     try:
         with warnings.catch_warnings():
             # Forking a process that has JAX threads: safe here, the children only
@@ -83,10 +84,10 @@ def simulate_in_processes(validator: Validator, grasps: Grasps, jobs: list,
     return sims
 
 
-_ACTIVE = None  # (Validator, Grasps, jobs, started flags) for forked simulation workers
+_ACTIVE = None  # (Validator, Grasps, jobs, started flags, method) for forked workers
 
 
 def _simulate_job(k: int):
-    val, grasps, jobs, started = _ACTIVE
+    val, grasps, jobs, started, method = _ACTIVE
     started[k] = 1
-    return val.simulate_one(grasps, *jobs[k])
+    return getattr(val, method)(grasps, *jobs[k])

@@ -29,10 +29,16 @@ from mjx_graspadmm.config import Config
 _JAX_FNS: dict = {}
 
 
-def post_filter_qp(contacts, com, cfg: Config) -> list[tuple]:
+class ClarabelFailed(RuntimeError):
+    """Clarabel failed on a grasp where the JAX fallback is not allowed (a forked worker)."""
+
+
+def post_filter_qp(contacts, com, cfg: Config, jax_fallback: bool = True) -> list[tuple]:
     """Per grasp of ``contacts`` (a list of (points (m, 3), normals into the object (m, 3),
     distances (m,))): ``(e, forces (k, 3) into the object, decided_by_reference, order)`` with
-    ``order`` the indices of the k <= ``validate.max_qp_contacts`` nearest contacts used."""
+    ``order`` the indices of the k <= ``validate.max_qp_contacts`` nearest contacts used.
+    ``jax_fallback=False`` (no JAX in this process): a Clarabel failure raises ClarabelFailed
+    where the projected gradient in JAX would decide."""
     qc, vc = cfg.quality, cfg.validate
     if not contacts:
         return []
@@ -62,6 +68,8 @@ def post_filter_qp(contacts, com, cfg: Config) -> list[tuple]:
                 ref = True
                 fb = fb if keep_pg_forces else f_ref
             except RuntimeError:   # Clarabel failed: the projected gradient decides
+                if not by_jax and not jax_fallback:
+                    raise ClarabelFailed(f"Clarabel failed on grasp {b}") from None
                 if not by_jax:
                     e1, f1 = _jax_filter_metric(P[b:b + 1], N[b:b + 1], mask[b:b + 1], com, qc)
                     eb, fb = float(e1[0]), f1[0, :k]
