@@ -157,6 +157,49 @@ def test_early_stop_at_rest_keeps_the_verdict_in_fewer_steps(box_case, hand):
         assert abs(early.rotation_deg - full.rotation_deg) < 0.5
 
 
+def _verdict_fields(v: Verdict) -> dict:
+    """A verdict's fields but its timings, arrays as lists and NaN as "nan" (for an exact
+    comparison)."""
+    out = {}
+    for k, x in dataclasses.asdict(v).items():
+        if isinstance(x, np.ndarray):
+            x = np.asarray(x).tolist()
+        elif isinstance(x, float) and np.isnan(x):
+            x = "nan"
+        if k != "seconds":
+            out[k] = x
+    return out
+
+
+def test_workers_judge_grasps_whole_as_the_parent_does(hand, monkeypatch):
+    """With the QP in Clarabel (the default) each forked worker runs a grasp's filters, QP and
+    simulations. Its verdicts equal the parent path's (filters and QP here, simulations in the
+    workers) field for field, on 3 grasps: the box pinch (with Clarabel's squeeze forces it turns
+    15.9 deg under +x: disturbance, see _jax_squeeze), moved 5 cm away (contact) and 5 mm
+    towards the box (penetration, 0.87 mm). When Clarabel fails in a worker, the parent judges
+    the grasp again with the projected gradient in JAX: the same verdict as the parent path."""
+    from mjx_graspadmm import validate_qp
+    pieces, g = _box_grasp(hand)
+    val = Validator(hand, pieces, np.zeros(3), Config())
+    away = g.root_pos[0] / np.linalg.norm(g.root_pos[0])
+    grasps = Grasps(np.stack([g.root_pos[0], g.root_pos[0] + 0.05 * away,
+                              g.root_pos[0] - 0.005 * away]),
+                    np.repeat(g.root_quat, 3, 0), np.repeat(g.joints, 3, 0))
+    req = [("ff", "th")] * 3
+    whole = val.validate(grasps, required_groups=req, workers=2)
+    here = val._validate_here(grasps, req, True, 2)
+    assert [v.stage for v in whole] == ["disturbance", "contact", "penetration"]
+    assert [_verdict_fields(v) for v in whole] == [_verdict_fields(v) for v in here]
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("Clarabel stand-in failure")
+    monkeypatch.setattr(validate_qp, "clarabel_forces", failing)  # the workers inherit it
+    (redone,) = val.validate(grasps.subset([0, 0]), required_groups=req[:2], workers=2)[:1]
+    (parent,) = val._validate_here(grasps.subset([0]), req[:1], True, 1)
+    assert redone.stage == parent.stage != "needs_parent"
+    assert _verdict_fields(redone) == _verdict_fields(parent)
+
+
 def test_box_pinch_moved_away_fails(box_case):
     val, grasps = box_case
     away = grasps.root_pos[0] / np.linalg.norm(grasps.root_pos[0])  # back from the box
