@@ -62,6 +62,7 @@ from mjx_graspadmm.validate_pool import default_workers, simulate_in_processes
 # A worker's verdict asking the parent to judge the grasp again (Clarabel failed in the worker).
 NEEDS_PARENT = "needs_parent"
 
+
 @dataclasses.dataclass
 class Grasps:
     """N grasps in the object frame (object at the origin, identity orientation).
@@ -121,7 +122,8 @@ class Verdict:
     num_contacts: hand-object contacts within contact_tolerance.
     squeeze_joints (nj,), pregrasp (k, 7 + nj) far -> near: the poses used (None if not reached).
     detail: free-text reason.
-    seconds: wall time of this grasp's stages ("filters", "qp" (its share of the batch),
+    seconds: wall time of this grasp's stages ("filters", "qp" (its own, or its share of a QP
+      batched in JAX),
       "squeeze", "pregrasp", "disturbance"); sim_steps: the mj_step calls it took.
     """
 

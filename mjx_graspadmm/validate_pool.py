@@ -1,9 +1,11 @@
-"""Forked process pool for the validation simulations (pregrasp and disturbance test).
+"""Forked process pool for the validation (filters, Clarabel QP, pregrasp and disturbance test).
 
 These MuJoCo bindings were measured to hold the GIL in ``mj_step`` (no speed-up from threads),
-so :meth:`mjx_graspadmm.validate.Validator.validate` runs the simulations of a batch in forked
-processes: the children inherit the compiled scenes and run MuJoCo only (the QP ran before, in
-the parent), each job through the public :meth:`Validator.simulate_one`.
+so :meth:`mjx_graspadmm.validate.Validator.validate` judges a batch in forked processes: the
+children inherit the compiled scenes and run MuJoCo and Clarabel only, never JAX. Each job goes
+through a public method of the Validator: :meth:`Validator.judge_one` (the whole grasp, with the
+QP in Clarabel) or :meth:`Validator.simulate_one` (the simulations, after a QP in JAX in the
+parent).
 
 A worker that dies (killed, out of memory, a crash in MuJoCo) breaks the pool: the grasps that
 were being simulated at that moment (marked in shared memory) are retried once, each alone in a
@@ -56,8 +58,8 @@ def simulate_in_processes(validator: Validator, grasps: Grasps, jobs: list, npro
     _ACTIVE = (validator, grasps, jobs, started, method)
     try:
         with warnings.catch_warnings():
-            # Forking a process that has JAX threads: safe here, the children only
-            # run MuJoCo (the QP ran before, in this process).
+            # Forking a process that has JAX threads: safe here, the children run
+            # MuJoCo and Clarabel only (a QP in JAX runs in this process).
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.filterwarnings("ignore", message=".*os.fork.*", category=RuntimeWarning)
             pending = list(range(len(jobs)))
