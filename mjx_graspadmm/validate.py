@@ -312,8 +312,7 @@ class Validator:
     def _judged_in_workers(self, filters: bool) -> bool:
         """Whether a worker process can judge a grasp whole: its QP needs no JAX (Clarabel for
         both e and f*, the defaults), since the forked workers must not run JAX."""
-        vc = self.vcfg
-        return not filters or (vc.qp_solver == "clarabel" and vc.squeeze_forces == "clarabel")
+        return not filters or not validate_qp.solves_in_jax(self.vcfg)
 
     def judge_one(self, grasps: Grasps, i: int, blank: Verdict, required: Sequence[str],
                   filters: bool) -> Verdict:

@@ -29,6 +29,13 @@ from mjx_graspadmm.config import Config
 _JAX_FNS: dict = {}
 
 
+def solves_in_jax(vc) -> bool:
+    """Whether the QP stage of ``vc`` (a ValidateConfig) runs the batched projected gradient in
+    JAX (``qp_solver`` or ``squeeze_forces`` "jax"); else it is Clarabel alone, JAX-free unless
+    Clarabel fails on a grasp."""
+    return vc.qp_solver == "jax" or vc.squeeze_forces == "jax"
+
+
 class ClarabelFailed(RuntimeError):
     """Clarabel failed on a grasp where the JAX fallback is not allowed (a forked worker)."""
 
@@ -52,7 +59,7 @@ def post_filter_qp(contacts, com, cfg: Config, jax_fallback: bool = True) -> lis
         keep.append(order)
         k = len(order)
         P[b, :k] = points[order]; N[b, :k] = normals[order]; mask[b, :k] = True
-    by_jax = vc.qp_solver == "jax" or vc.squeeze_forces == "jax"
+    by_jax = solves_in_jax(vc)
     # squeeze_forces=jax with e by Clarabel: the squeeze keeps the projected-gradient forces
     keep_pg_forces = vc.squeeze_forces == "jax" and vc.qp_solver == "clarabel"
     e, forces = (_jax_filter_metric(P, N, mask, com, qc) if by_jax

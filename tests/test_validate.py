@@ -163,7 +163,7 @@ def _verdict_fields(v: Verdict) -> dict:
     out = {}
     for k, x in dataclasses.asdict(v).items():
         if isinstance(x, np.ndarray):
-            x = np.asarray(x).tolist()
+            x = x.tolist()
         elif isinstance(x, float) and np.isnan(x):
             x = "nan"
         if k != "seconds":
