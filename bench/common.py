@@ -94,9 +94,10 @@ def write_results(name: str, prefix: str, figures: dict, backend: str,
     return out
 
 
-def mug_case(cfg):
-    """The refinement benchmarks' shared input: Allegro, fingertip templates, the built-in mug
-    at 0.1 m and its surface samples (``cfg.init.surface_points``, seed 0). Returns a namespace
+def mug_case(cfg, hand=None):
+    """The refinement benchmarks' shared input: ``hand`` (default the built-in Allegro) with
+    its fingertip templates, the built-in mug at 0.1 m and its surface samples
+    (``cfg.init.surface_points``, seed 0). Returns a namespace
     with hand, templates, frames, obj (ScaledObject), sp, sn, tensors, com and
     ``initialise(key)`` -> Candidates with hand points (not jitted; jit it to time it)."""
     from types import SimpleNamespace
@@ -108,7 +109,7 @@ def mug_case(cfg):
     from mjx_graspadmm.assets.procedural import builtin_object
     from mjx_graspadmm.assets.templates import load_templates, stack_templates
 
-    hand = load_hand("allegro_right")
+    hand = hand or load_hand("allegro_right")
     templates = stack_templates(load_templates(hand, names=["fingertip"]), hand)
     frames = init.template_frames(hand, templates)
     obj = builtin_object("mug", cfg.objects).scaled(0.1)
