@@ -180,6 +180,8 @@ def main(argv=None) -> dict:
         return collect_gsr(args.gsr)
     backend = jax.default_backend()
     tag = "gpu" if backend == "gpu" else "cpu"
+    # the command, commit and date of a mixed run are kept apart from the capsule run's
+    prefix = tag if args.primitives == "capsule" else f"{tag}.{args.primitives}"
     figures = {}
     tmp = Path(tempfile.mkdtemp(prefix="onboarding_"))
     specs = {"allegro_right": "allegro_right"}
@@ -199,6 +201,7 @@ def main(argv=None) -> dict:
             figures[f"{tag}.{name}.refine_rate_vs_allegro"] = round(
                 rate / rates["allegro_right"], 3)
         figures[f"{tag}.refine_batch"] = args.refine_batch
+        write_results("onboarding", prefix, figures, backend)   # kept if the rest is cut short
     if args.worlds:
         base = hand_cli.mjx_step_rate(load_hand("allegro_right"), args.worlds)
         for name, spec in specs.items():
@@ -209,8 +212,6 @@ def main(argv=None) -> dict:
                 figures[f"{tag}.{name}.mjx_rate_vs_allegro"] = round(rate / base, 3)
         figures[f"{tag}.worlds"] = args.worlds
     print(json.dumps(figures, indent=2))
-    # the command, commit and date of a mixed run are kept apart from the capsule run's
-    prefix = tag if args.primitives == "capsule" else f"{tag}.{args.primitives}"
     print("wrote", write_results("onboarding", prefix, figures, backend))
     return figures
 
