@@ -296,7 +296,8 @@ def _scene_spec(hand: HandAsset, name: str, kp: float, joint_margin: float | Non
 def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg: SceneConfig,
                              max_hull_vertices: int = 32) -> Scene:
     """The refinement scene (Dexonomy's optimisation scene): stiff contacts and joint limits,
-    pyramidal cones, condim 1; ``pieces`` are convex-piece vertices (metres, object frame)."""
+    pyramidal cones, condim 1, no joint frictionloss; ``pieces`` are convex-piece vertices
+    (metres, object frame)."""
     spec = _scene_spec(hand, f"opt_{hand.name}", cfg.opt_kp, cfg.joint_margin, cfg.opt_timestep,
                        mujoco.mjtCone.mjCONE_PYRAMIDAL)
     spec.option.iterations = cfg.opt_solver_iterations
@@ -308,10 +309,14 @@ def build_optimisation_scene(hand: HandAsset, pieces: Sequence[np.ndarray], cfg:
         geom.margin = 0.0
         geom.gap = 0.0
     # Dexonomy's optimisation scene gives joint limits the same stiff solref/solimp as contacts.
+    # Joint frictionloss is dropped: in MJX every frictionloss dof is one more constraint row in
+    # every Newton iteration of every world (the Menagerie LEAP's 16 rows of 0.001 N m and the
+    # Shadow's 22 of 0.01 N m), and the kp 5 targets dwarf it. The evaluation scene keeps it.
     for joint in spec.joints:
         if joint.type != mujoco.mjtJoint.mjJNT_FREE:
             joint.solref_limit = list(cfg.hand_solref)
             joint.solimp_limit = list(cfg.hand_solimp)
+            joint.frictionloss = 0.0
     if cfg.mjx_capsule_spheres > 0:
         _capsules_as_spheres(spec, cfg.mjx_capsule_spheres)
     if cfg.mjx_self_collision_links > 0:

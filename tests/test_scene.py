@@ -275,6 +275,26 @@ def test_spec_gains_drive_the_evaluation_scene(tmp_path):
     assert np.allclose(d.actuator_force, 3.0 * 0.1 - 0.01 * 0.5, atol=1e-9)
 
 
+def test_joint_frictionloss_stays_out_of_the_optimisation_scene(tmp_path, hand):
+    """An Allegro copy with 0.01 N m frictionloss on its 16 joints (as the Menagerie Shadow
+    has): the optimisation scene drops it, so MJX allots the plain Allegro's constraint rows
+    (16 fewer than with frictionloss); the evaluation scene keeps 0.01 on every finger dof."""
+    spec = mujoco.MjSpec.from_file(str(hand.mjcf_path))
+    for joint in spec.joints:
+        joint.frictionloss = 0.01
+    xml = tmp_path / "allegro_frictionloss.xml"
+    xml.write_text(spec.to_xml())
+    rough = load_hand(spec=HANDS_DIR / "allegro_right.yaml", mjcf=xml)
+    plain_opt = build_optimisation_scene(hand, PIECES, SceneConfig()).model
+    rough_opt = build_optimisation_scene(rough, PIECES, SceneConfig()).model
+    rough_eval = build_evaluation_scene(rough, PIECES, np.zeros(3), SceneConfig()).model
+    assert not rough_opt.dof_frictionloss.any()
+    nefc = [int(mjx.make_data(m)._impl.nefc) for m in (plain_opt, rough_opt)]
+    assert nefc[0] == nefc[1]
+    fingers = rough_eval.dof_frictionloss[rough_eval.dof_frictionloss > 0]
+    assert fingers.size == 16 and np.allclose(fingers, 0.01)
+
+
 @pytest.mark.parametrize("actuation, message", [
     ({"couplings": [["ffj2", "nope"]]}, "unknown joint 'nope'"),
     ({"couplings": [["ffj2", "ffj3"], ["ffj3", "mfj0"]]}, "lists joint 'ffj3' twice"),
