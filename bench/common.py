@@ -42,12 +42,17 @@ def hardware(backend: str) -> str:
 
 
 def commit() -> str:
+    """HEAD's commit; in a tree unpacked from ``git archive`` (the device benches, see
+    bench/device/run_head.sh) the commit that archive wrote into COMMIT; else "uncommitted"."""
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
                              text=True, timeout=10)
-        return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "uncommitted"
+        if out.returncode == 0 and out.stdout.strip():
+            return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
-        return "uncommitted"
+        pass
+    stamp = ROOT / "COMMIT"
+    return stamp.read_text().strip() if stamp.is_file() else "uncommitted"
 
 
 def median_time(fn, *args, repeats: int = 5) -> float:

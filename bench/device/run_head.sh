@@ -3,7 +3,8 @@
 # change while a call is out. Before the call, here (all three are git-ignored):
 #   bash ../shared/tools/device_wheels.sh manifold3d          # wheels -> .whl/
 #   mkdir -p .devdata && (cd ../shared/data && tar cJf "$OLDPWD/.devdata/objects.tar.xz" objects)
-#   git archive -o .devdata/head.tar HEAD
+#   git archive --add-virtual-file=COMMIT:"$(git rev-parse HEAD)" -o .devdata/head.tar HEAD
+# (COMMIT: the commit the results JSON records, bench/common.commit)
 # then call the device with carry [".whl", ".devdata"] and, for example,
 #   BENCH_TIMEOUT=560 bash bench/device/run_head.sh bash bench/device/quality_gpu.sh 3 0
 set -uo pipefail
