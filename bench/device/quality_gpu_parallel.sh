@@ -13,7 +13,11 @@
 # Usage on the device: bash bench/device/quality_gpu_parallel.sh PARTS [extra quality.py args]
 # (later args win: e.g. --methods admm fixed_contact rho_inf rho_0 rho_1e2 rho_1e4 no_annealing
 # no_init --attempts 4 for Table I/IV, with RECORDS=table so that its saved and resumed
-# files, table_partK.json, do not mix with the quality run's records_partK.json)
+# files, table_partK.json, do not mix with the quality run's records_partK.json).
+# $BENCH picks the bench (default bench/quality.py; bench/type_aware.py takes the same split and
+# records arguments) and $BENCH_ARGS its leading arguments (default "--methods admm
+# fixed_contact --attempts 16"), e.g. paper Table III on the shared objects:
+#   BENCH=bench/type_aware.py BENCH_ARGS="--attempts 16" RECORDS=type_aware ... 8
 set -uo pipefail
 parts=$1; shift
 t0=$(date +%s)
@@ -24,8 +28,9 @@ deadline=$(( t0 + ${BENCH_TIMEOUT:-560} ))
 start_part() {
   local left=$(( deadline - $(date +%s) ))
   [ "$left" -gt 10 ] || return 0
-  timeout "$left" python3 -u bench/quality.py --data /tmp/data \
-    --methods admm fixed_contact --attempts 16 --stride "$parts" --offset "$1" \
+  # shellcheck disable=SC2086  # BENCH_ARGS splits into its words
+  timeout "$left" python3 -u "${BENCH:-bench/quality.py}" --data /tmp/data \
+    ${BENCH_ARGS:---methods admm fixed_contact --attempts 16} --stride "$parts" --offset "$1" \
     --label "part$1" --save-records "$OUT/${RECORDS:-records}_part$1.json" \
     --resume ".devdata/${RECORDS:-records}_part$1.json" --set "validate.workers=$workers" "${@:2}" \
     > "$OUT/quality_part$1.log" 2>&1 &

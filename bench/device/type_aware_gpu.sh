@@ -6,6 +6,8 @@
 # .devdata/type_aware_partOFFSET.json it is resumed). Merge the parts here with
 #   python bench/type_aware.py --merge type_aware_part0.json type_aware_part1.json ...
 # Usage on the device: bash bench/device/type_aware_gpu.sh STRIDE OFFSET [extra args]
+# (or all parts in one call, side by side: BENCH=bench/type_aware.py BENCH_ARGS="--attempts 16"
+# RECORDS=type_aware bash bench/device/quality_gpu_parallel.sh 8)
 set -uo pipefail
 stride=$1; off=$2; shift 2
 source bench/device/prepare_objects.sh || exit 1
