@@ -5,8 +5,10 @@ collision geometry, and the MJX rate of each against the built-in Allegro's.
 For every hand: ``python -m mjx_graspadmm.hand init <xml> --capsules`` into a temp folder
 (templates at the ``--apertures`` given, default ``mid``), then the refinement's vmapped step
 of the optimisation scene over ``--worlds`` worlds (``mjx_graspadmm.hand.mjx_step_rate``; the scene
-the refiner compiles, an object of 16 cube pieces), the built-in ``allegro_right`` timed the
-same way on the same machine. The issue's speed bar is ≥ 70 % of the built-in Allegro's rate.
+the refiner compiles, an object of 16 cube pieces; ``--worlds 0`` skips it), the built-in
+``allegro_right`` timed the same way on the same machine. One step from the open pose touches
+nothing, so this rate does not rank the hands as refinement does; issue 20's speed bar (≥ 70 %
+of the built-in Allegro's) is on the refine rate of ``--refine-batch`` below.
 
 Writes bench/results/onboarding.json: ``<hand>.fit_max_mm``, ``<hand>.fit_mean_mm`` (the
 original surface from the fit, the hand's largest and the mean of its links' means),
