@@ -71,7 +71,7 @@ def refine_rate(spec: str, batch: int, lock: Path, hands: int) -> float:
     ``spec`` (a spec YAML, or a built-in hand's name): compile and a first call; once all
     ``hands`` children are that far (:func:`mark_ready`), one timed call holding ``lock``."""
     cfg = load_config(None, [])
-    hand = load_hand(spec=spec) if spec.endswith(".yaml") else load_hand(spec)
+    hand = hand_of(spec)
     case = mug_case(cfg, hand)
     cands = tile(jax.jit(case.initialise)(jax.random.PRNGKey(0)), batch)
     req = case.templates.required[np.asarray(cands.template)]
@@ -87,6 +87,11 @@ def refine_rate(spec: str, batch: int, lock: Path, hands: int) -> float:
         t0 = time.perf_counter()
         refiner.refine(case.obj, cands, req)
         return batch / (time.perf_counter() - t0)
+
+
+def hand_of(spec: str):
+    """The hand of a spec YAML's path, or of a built-in hand's name."""
+    return load_hand(spec=spec) if spec.endswith(".yaml") else load_hand(spec)
 
 
 def mark_ready(lock: Path) -> None:
@@ -205,13 +210,13 @@ def main(argv=None) -> dict:
         figures[f"{tag}.refine_batch"] = args.refine_batch
         write_results("onboarding", prefix, figures, backend)   # kept if the rest is cut short
     if args.worlds:
-        base = hand_cli.mjx_step_rate(load_hand("allegro_right"), args.worlds)
-        for name, spec in specs.items():
-            rate = base if name == "allegro_right" else hand_cli.mjx_step_rate(
-                load_hand(spec=spec), args.worlds)
+        steps = {name: hand_cli.mjx_step_rate(hand_of(spec), args.worlds)
+                 for name, spec in specs.items()}
+        for name, rate in steps.items():
             figures[f"{tag}.{name}.mjx_world_steps_per_s"] = round(rate, 1)
             if name != "allegro_right":
-                figures[f"{tag}.{name}.mjx_rate_vs_allegro"] = round(rate / base, 3)
+                figures[f"{tag}.{name}.mjx_rate_vs_allegro"] = round(
+                    rate / steps["allegro_right"], 3)
         figures[f"{tag}.worlds"] = args.worlds
     print(json.dumps(figures, indent=2))
     print("wrote", write_results("onboarding", prefix, figures, backend))
