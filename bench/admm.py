@@ -12,11 +12,17 @@ the best B), and the MJX collision settings.
 
     python bench/admm.py [--batches 1024 4096 16384] [--iterations 50] [--substeps 10]
     python bench/admm.py --set scene.opt_ls_iterations=8 --label ls8   # an A/B under gpu.ls8.*
+    python bench/admm.py --quality-check cpu.s25_budget_default cpu.s25_budget_10_8
+
+``--quality-check OLD NEW`` runs nothing: it records issue 16's quality check, the ADMM GSR of
+two ``bench/quality.py`` runs of one subset (same initialisations and seed, the old and the new
+setting), under ``<backend>.quality_check.*`` with the backend the labels were measured on.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -28,7 +34,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
-from bench.common import median_time, mug_case, tile, write_results  # noqa: E402
+from bench.common import RESULTS_DIR, median_time, mug_case, tile, write_results  # noqa: E402
 from mjx_graspadmm import admm, geometry, mjx_collision, quality  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 
@@ -43,7 +49,30 @@ def parse_args(argv=None):
                     help="config overrides (e.g. objects.gpu_max_hull_vertices=64)")
     ap.add_argument("--label", default="",
                     help="figures go under <backend>.<label>.* (default: <backend>.*)")
+    ap.add_argument("--quality-check", nargs=2, metavar=("OLD", "NEW"), default=None,
+                    help="no run: the ADMM GSR of two quality.json labels (old and new setting)")
     return ap.parse_args(argv)
+
+
+def quality_check(old: str, new: str) -> Path:
+    """Write ``<backend>.quality_check.{old_gsr,new_gsr,...}`` from the quality bench's labels
+    ``old`` and ``new`` (e.g. ``cpu.s25_budget_default``), which must share a backend and an
+    object-size setting, so that the same initialisations were refined."""
+    results = json.loads((RESULTS_DIR / "quality.json").read_text())["figures"]
+    runs = {}
+    for label in (old, new):
+        if f"{label}.methods" not in results:
+            raise SystemExit(f"--quality-check: no {label}.methods in bench/results/quality.json")
+        runs[label] = (results[f"{label}.methods"]["admm"], results[f"{label}.setting"])
+    backend = old.split(".")[0]
+    if new.split(".")[0] != backend or runs[old][1] != runs[new][1]:
+        raise SystemExit(f"--quality-check: {old} and {new} differ in backend or setting")
+    (a, setting), (b, _) = runs[old], runs[new]
+    figures = {f"{backend}.quality_check": {
+        "old_gsr": a["gsr"], "new_gsr": b["gsr"], "old_label": old, "new_label": new,
+        "attempts": a["attempts"], "objects": setting["objects"], "sizes": setting["sizes"]}}
+    print(f"quality check: GSR {a['gsr']:.1f} -> {b['gsr']:.1f} over {a['attempts']} attempts")
+    return write_results("admm", backend, figures, backend)
 
 
 def time_refinement(refiner, obj, cands, req, repeats):
@@ -128,6 +157,9 @@ def stage_times(cfg, case, refiner, mx, cands, res, args):
 
 def main(argv=None):
     args = parse_args(argv)
+    if args.quality_check:
+        print("wrote", quality_check(*args.quality_check))
+        return
     backend = jax.default_backend()
     batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
     cfg = load_config(None, [f"admm.iterations={args.iterations}",

@@ -58,7 +58,8 @@ def parse_args(argv=None):
                     help="only the CPU-MuJoCo rate and parallel efficiency (cpu<N>.*)")
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--substeps", type=int, default=10)
-    ap.add_argument("--validate", type=int, default=64, help="GPU survivors validated")
+    ap.add_argument("--validate", type=int, default=256,
+                    help="GPU survivors validated (timed warm, after one grasp per worker)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--cache-dir", default="",
                     help="JAX persistent compile cache (default: a new empty folder, so the "
@@ -136,16 +137,22 @@ def first_batch(cfg, case, batch: int) -> None:
 
 def validation_rate(res, case, cfg, limit):
     """(validations/s, success fraction, number validated) of the CPU validation with every
-    core on the first ``limit`` GPU survivors of ``res``."""
+    core on the first ``limit`` GPU survivors of ``res``, warm: one untimed batch of one
+    grasp per worker goes first, so the timed batch pays neither the filter QP's compile nor
+    the first scene touches (as in a run, where the validation serves many object-sizes)."""
     hand, templates, obj = case.hand, case.templates, case.obj
     idx = np.nonzero(res.gpu_pass)[0][:limit]
     val = Validator(hand, obj.pieces, obj.center_of_mass, cfg)
     q = res.root_quat[idx] / np.linalg.norm(res.root_quat[idx], axis=1, keepdims=True)
     req_names = [[g for g, on in zip(templates.group_names, templates.required[t]) if on]
                  for t in res.template[idx]]
+    workers = default_workers(0)
+    warm = slice(0, min(workers, len(idx)))
+    val.validate(Grasps(res.root_pos[idx][warm], q[warm], res.joints[idx][warm]),
+                 required_groups=req_names[warm], workers=workers)
     t0 = time.perf_counter()
     verdicts = val.validate(Grasps(res.root_pos[idx], q, res.joints[idx]),
-                            required_groups=req_names, workers=default_workers(0))
+                            required_groups=req_names, workers=workers)
     t_val = time.perf_counter() - t0
     val_per_s = len(idx) / t_val if len(idx) else float("nan")
     success = float(np.mean([v.passed for v in verdicts])) if verdicts else 0.0

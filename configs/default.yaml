@@ -25,8 +25,8 @@ scene:
   opt_weld_solimp: [0.01, 0.095, 1.0, 0.5, 2.0]
   opt_kp: 5.0
   joint_margin: 0.1
-  opt_solver_iterations: 100
-  opt_ls_iterations: 50
+  opt_solver_iterations: 10
+  opt_ls_iterations: 8
   hand_solref: [0.005, 1.0]
   hand_solimp: [0.9, 0.99, 0.001, 0.5, 2.0]
   eval_timestep: 0.004

@@ -92,8 +92,7 @@ class SceneConfig:
     evaluation scene (DexGraspBench: timestep 0.004 s, kp 5, friction 0.6 / 0.02, object
     0.1 kg)."""
 
-    # Optimisation-scene timestep (s), Dexonomy's.
-    opt_timestep: float = 0.002
+    opt_timestep: float = 0.002   # optimisation-scene timestep (s), Dexonomy's
     # Torque scale of the soft weld holding the hand root to its mocap body (Dexonomy).
     opt_weld_torquescale: float = 10.0
     # Dexonomy's loose optimisation weld (d0 0.01 .. dmax 0.095 over 1 m): springs move the wrist.
@@ -101,9 +100,10 @@ class SceneConfig:
     # Position-actuator gain and joint-limit margin (rad) of the optimisation scene (Dexonomy).
     opt_kp: float = 5.0
     joint_margin: float = 0.1
-    # The optimisation scene's Newton and line-search iterations (MuJoCo's 100 / 50, Dexonomy's).
-    opt_solver_iterations: int = 100
-    opt_ls_iterations: int = 50
+    # The optimisation scene's Newton / line-search budget. MuJoCo's 100 / 50 (Dexonomy's) cost
+    # MJX every line-search step for every world; 10 / 8 refines 1.75x faster (H200) at the same GSR.
+    opt_solver_iterations: int = 10
+    opt_ls_iterations: int = 8
     # Contact softness of the optimisation scene, set on the hand geoms, the object pieces
     # (MuJoCo averages the two sides) and the joint limits, as Dexonomy does.
     hand_solref: tuple[float, float] = (0.005, 1.0)

@@ -35,7 +35,7 @@ def test_optimisation_scene_follows_protocol(opt_scene):
     assert m.opt.timestep == 0.002 and np.all(m.opt.gravity == 0)
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
-    assert (m.opt.iterations, m.opt.ls_iterations) == (100, 50)   # MuJoCo's, as Dexonomy
+    assert (m.opt.iterations, m.opt.ls_iterations) == (10, 8)   # the refinement's budget
     assert np.all(m.geom_condim == 1)
     hg, og = opt_scene.hand_geoms, opt_scene.object_geoms
     assert len(og) == 2 and len(hg) == 21
@@ -90,13 +90,14 @@ def _grasp_start(scene):
 
 def test_solver_budget_reaches_the_optimisation_scene_only(hand):
     """``scene.opt_solver_iterations`` / ``opt_ls_iterations`` set the refinement scene's
-    Newton budget (here 10 / 8); the evaluation scene keeps MuJoCo's 100 / 50."""
-    cfg = SceneConfig(opt_solver_iterations=10, opt_ls_iterations=8)
+    Newton budget (here 20 / 16, not the defaults 10 / 8); the evaluation scene keeps MuJoCo's
+    100 / 50."""
+    cfg = SceneConfig(opt_solver_iterations=20, opt_ls_iterations=16)
     model = build_optimisation_scene(hand, PIECES, cfg).model
     opt, mx_opt = model.opt, mjx.put_model(model).opt   # the refiner's MJX model carries it
     ev = build_evaluation_scene(hand, PIECES, np.zeros(3), cfg).model.opt
-    assert (opt.iterations, opt.ls_iterations) == (10, 8)
-    assert (int(mx_opt.iterations), int(mx_opt.ls_iterations)) == (10, 8)
+    assert (opt.iterations, opt.ls_iterations) == (20, 16)
+    assert (int(mx_opt.iterations), int(mx_opt.ls_iterations)) == (20, 16)
     assert (ev.iterations, ev.ls_iterations) == (100, 50)
 
 
