@@ -101,7 +101,7 @@ class SceneConfig:
     opt_kp: float = 5.0
     joint_margin: float = 0.1
     # The optimisation scene's Newton / line-search budget. MuJoCo's 100 / 50 (Dexonomy's) cost
-    # MJX every line-search step for every world; 10 / 8 refines 1.75x faster (H200) at the same GSR.
+    # MJX every line-search step in every world; 10 / 8 refines 1.75x faster at the same GSR.
     opt_solver_iterations: int = 10
     opt_ls_iterations: int = 8
     # Contact softness of the optimisation scene, set on the hand geoms, the object pieces
