@@ -22,7 +22,6 @@ setting), under ``<backend>.quality_check.*`` with the backend the labels were m
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
-from bench.common import RESULTS_DIR, median_time, mug_case, tile, write_results  # noqa: E402
+from bench.common import median_time, mug_case, read_results, tile, write_results  # noqa: E402
 from mjx_graspadmm import admm, geometry, mjx_collision, quality  # noqa: E402
 from mjx_graspadmm.config import load_config  # noqa: E402
 
@@ -58,7 +57,7 @@ def quality_check(old: str, new: str) -> Path:
     """Write ``<backend>.quality_check.{old_gsr,new_gsr,...}`` from the quality bench's labels
     ``old`` and ``new`` (e.g. ``cpu.s25_budget_default``), which must share a backend and an
     object-size setting, so that the same initialisations were refined."""
-    results = json.loads((RESULTS_DIR / "quality.json").read_text())["figures"]
+    results = read_results("quality")["figures"]
     runs = {}
     for label in (old, new):
         if f"{label}.methods" not in results:

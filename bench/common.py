@@ -68,6 +68,12 @@ def median_time(fn, *args, repeats: int = 5) -> float:
     return float(np.median(ts))
 
 
+def read_results(name: str) -> dict:
+    """bench/results/<name>.json as written by :func:`write_results` (command, commit, date,
+    hardware, figures)."""
+    return json.loads((RESULTS_DIR / f"{name}.json").read_text())
+
+
 def write_results(name: str, prefix: str, figures: dict, backend: str,
                   measured_on: str | None = None) -> Path:
     """Merge ``figures`` into bench/results/<name>.json (atomic write); ``prefix`` is the

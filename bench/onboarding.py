@@ -53,7 +53,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench.common import mug_case, tile, write_results  # noqa: E402
+from bench.common import mug_case, read_results, tile, write_results  # noqa: E402
 from mjx_graspadmm import admm  # noqa: E402
 from mjx_graspadmm import hand as hand_cli  # noqa: E402
 from mjx_graspadmm.assets.capsule_fit import PRIMITIVES  # noqa: E402
@@ -142,7 +142,7 @@ def fit_figures(name: str, spec: Path) -> dict:
 def collect_gsr(label: str) -> dict:
     """``gpu.<label>.gsr`` and ``gpu.allegro_right.gsr`` (ADMM) from bench/results/quality.json
     into onboarding.json, with the attempts each was measured at."""
-    quality_json = json.loads((REPO / "bench" / "results" / "quality.json").read_text())
+    quality_json = read_results("quality")
     quality, figures = quality_json["figures"], {}
     for hand, key in ((label, f"gpu.{label}.methods"), ("allegro_right", "gpu.methods")):
         admm_figures = quality[key]["admm"]

@@ -146,13 +146,12 @@ def validation_rate(res, case, cfg, limit):
     q = res.root_quat[idx] / np.linalg.norm(res.root_quat[idx], axis=1, keepdims=True)
     req_names = [[g for g, on in zip(templates.group_names, templates.required[t]) if on]
                  for t in res.template[idx]]
-    workers = default_workers(0)
-    warm = slice(0, min(workers, len(idx)))
-    val.validate(Grasps(res.root_pos[idx][warm], q[warm], res.joints[idx][warm]),
-                 required_groups=req_names[warm], workers=workers)
+    grasps, workers = Grasps(res.root_pos[idx], q, res.joints[idx]), default_workers(0)
+    warm = np.arange(min(workers, len(idx)))
+    val.validate(grasps.subset(warm), required_groups=[req_names[i] for i in warm],
+                 workers=workers)
     t0 = time.perf_counter()
-    verdicts = val.validate(Grasps(res.root_pos[idx], q, res.joints[idx]),
-                            required_groups=req_names, workers=workers)
+    verdicts = val.validate(grasps, required_groups=req_names, workers=workers)
     t_val = time.perf_counter() - t0
     val_per_s = len(idx) / t_val if len(idx) else float("nan")
     success = float(np.mean([v.passed for v in verdicts])) if verdicts else 0.0
