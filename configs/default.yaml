@@ -51,7 +51,7 @@ init: {surface_points: 1024, rotations: 8, hypotheses: 8192, align_steps: 100, a
   qp_iterations: 100, selection: auto, selection_pool: 4.0, fill: random}
 
 admm: {mode: admm, iterations: 50, rho: 1000.0, step_size: 0.0002, objective: e2, substeps: 10, spring_k: 500.0, spring_update: substep,
-  annealing: true, lambda_reset: 0.02, contact_distance: 0.0, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
+  annealing: true, lambda_reset: 0.02, palm_lambda_reset: .inf, contact_distance: 0.0, baseline_normal_k: 500.0, baseline_tangential_k: 100.0,
   baseline_iterations: 20, baseline_tolerance: 0.0001, batch_size: 1024, gpu_max_penetration: 0.0003,
   gpu_max_sphere_penetration: 0.003, gpu_max_metric: .inf}
 

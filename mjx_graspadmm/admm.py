@@ -14,7 +14,8 @@ Per iteration and candidate (the GraspADMM paper, Alg. 1; one function per step,
    velocities zeroed, and ``S`` substeps of ``mjx.step`` run with exact hand-object collision
    (through :mod:`mjx_graspadmm.mjx_collision`'s exact broadphase);
 3. dual step: ``lam <- lam + (p_h - p_o')``, and with annealing any contact whose ``|lam|``
-   exceeded ``lambda_reset`` before the update is reset to 0.
+   exceeded ``lambda_reset`` (``palm_lambda_reset`` on the root body) before the update is
+   reset to 0.
 
 Modes are configuration: ``rho = inf`` freezes the object targets (object step off), ``rho = 0``
 leaves the hand where it started (hand step off), ``annealing`` on/off, and
@@ -228,13 +229,15 @@ def hand_step(cfg: Config, st: HandStatic, mx, params: AdmmParams, body_index, m
 def dual_step(cfg: Config, st: HandStatic, params: AdmmParams, body_index, mask,
               state: AdmmState, d, p_h_local, target):
     """Step 3 for one candidate: ``lam <- lam + (p_h - p_o')``, annealed (a contact whose
-    ``|lam|`` exceeded ``admm.lambda_reset`` restarts at 0; always 0 in the baseline). Returns
-    the new dual (m, 3), the mean contact residual and the MJX penetration."""
+    ``|lam|`` exceeded ``admm.lambda_reset``, ``admm.palm_lambda_reset`` on the hand's root
+    body, restarts at 0; always 0 in the baseline). Returns the new dual (m, 3), the mean
+    contact residual and the MJX penetration."""
     a = cfg.admm
     maskf = mask[:, None].astype(jnp.float32)
     p_h = hand_world(st, d, body_index, p_h_local)
     r = (p_h - target) * maskf
-    big = jnp.linalg.norm(state.lam, axis=-1, keepdims=True) > a.lambda_reset
+    reset_at = jnp.where(body_index == st.root_link, a.palm_lambda_reset, a.lambda_reset)
+    big = (jnp.linalg.norm(state.lam, axis=-1) > reset_at)[:, None]
     lam = jnp.where(big & params.annealing, 0.0, state.lam + r)
     lam = jnp.where(params.baseline, 0.0, lam)
     dist = jnp.sum(jnp.linalg.norm(r, axis=-1)) / jnp.maximum(jnp.sum(mask), 1)

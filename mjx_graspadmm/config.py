@@ -21,7 +21,7 @@ import yaml
 
 from mjx_graspadmm.config_rules import (  # noqa: F401 - re-exported
     RENDER_BACKENDS, RULES, ConfigError, check_keys, check_relations, check_runtime, coerce)
-from mjx_graspadmm.fileio import write_text_atomic
+from mjx_graspadmm.fileio import read_yaml, write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -212,6 +212,8 @@ class AdmmConfig:
     spring_update: str = "substep"  # "step": torques held over the hand step (Dexonomy)
     annealing: bool = True
     lambda_reset: float = 2e-2
+    # Reset for contacts on the root body (the palm, moved only by the whole hand); inf = none.
+    palm_lambda_reset: float = float("inf")
     # Hand targets this far outside the surface (m); 0 as Dexonomy's code: the fingers press.
     contact_distance: float = 0.0
     # fixed_contact baseline (Dexonomy): springs along normal / tangential, iterations.
@@ -400,18 +402,6 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     except yaml.YAMLError as exc:
         raise ConfigError(f"override {text!r}: value is not valid YAML ({exc})") from exc
     return parts[0], parts[1], value
-
-
-def read_yaml(path: str | os.PathLike, error: type[Exception], label: str) -> Any:
-    """The parsed YAML file at ``path``; a missing file or invalid YAML raises ``error`` with a
-    message that starts with ``label`` and the path (configs, hand specs, templates)."""
-    p = Path(path)
-    if not p.is_file():
-        raise error(f"{label} {p}: file not found")
-    try:
-        return yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise error(f"{label} {p}: invalid YAML ({exc})") from exc
 
 
 def load_config(path: str | os.PathLike | None = None,

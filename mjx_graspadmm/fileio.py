@@ -1,4 +1,4 @@
-"""Atomic file writes: the one way this package writes a file in place.
+"""Atomic file writes (the one way this package writes a file in place) and YAML reads.
 
 A file is written to a temporary name in the same folder (``.<name>.tmp-<pid>``), flushed and
 fsynced, then moved into place with ``os.replace``, so a killed process leaves either the old
@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 TEMP_GLOB = ".*.tmp-*"  # every temp file of write_bytes_atomic matches this
 
@@ -55,3 +58,15 @@ def remove_stale_temp_files(root: str | os.PathLike) -> int:
             p.unlink(missing_ok=True)
             n += 1
     return n
+
+
+def read_yaml(path: str | os.PathLike, error: type[Exception], label: str) -> Any:
+    """The parsed YAML file at ``path``; a missing file or invalid YAML raises ``error`` with a
+    message that starts with ``label`` and the path (configs, hand specs, templates)."""
+    p = Path(path)
+    if not p.is_file():
+        raise error(f"{label} {p}: file not found")
+    try:
+        return yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise error(f"{label} {p}: invalid YAML ({exc})") from exc

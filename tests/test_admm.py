@@ -413,3 +413,30 @@ def test_object_step_objective_e_is_e2_step_over_2e(setup):
     assert float(e) > 1e-3 and np.abs(moves["e2"]).max() > 5e-6
     np.testing.assert_allclose(moves["e"], moves["e2"] / (2 * float(e)), rtol=0.02,
                                atol=2e-3 * np.abs(moves["e"]).max())
+
+
+def test_palm_lambda_reset_spares_the_root_contacts(setup):
+    """``admm.palm_lambda_reset``: after one dual step from |lam| = 3 cm on every contact, with
+    ``lambda_reset`` 2 cm a finger contact restarts at 0 while a palm contact (the root body)
+    keeps lam + r under ``palm_lambda_reset = inf`` and restarts at 0 under 2 cm (exact)."""
+    refiner = setup[4]
+    st, mx = refiner.static, refiner.base
+    assert st.root_link == 0
+    d = mjx.forward(mx, mjx.make_data(mx))
+    body_index = jnp.asarray([st.root_link, 3, 7])          # the palm and two finger links
+    mask = jnp.ones(3, bool)
+    local = jnp.zeros((3, 3))
+    target = jnp.full((3, 3), 0.05)
+    lam = jnp.tile(jnp.asarray([[0.03, 0.0, 0.0]]), (3, 1))
+    state = admm.AdmmState(data=d, p_o=target, n_o=target, p_h_local=local, lam=lam,
+                           x_qp=jnp.zeros((3, CFG.quality.num_edges)),
+                           frozen=jnp.zeros((), bool), last_dist=jnp.full((), jnp.inf))
+    out = {}
+    for palm in ("inf", "0.02"):
+        cfg = load_config(None, OVERRIDES + [f"admm.palm_lambda_reset={palm}"])
+        params = admm.AdmmParams.from_config(cfg)
+        new, _, _ = admm.dual_step(cfg, st, params, body_index, mask, state, d, local, target)
+        out[palm] = np.asarray(new)
+    p_h = np.asarray(d.xpos[st.hand_body_ids[st.root_link]])  # the palm's point: its origin
+    np.testing.assert_allclose(out["inf"][0], np.asarray(lam[0]) + p_h - 0.05, atol=1e-6)
+    assert np.all(out["inf"][1:] == 0.0) and np.all(out["0.02"] == 0.0)

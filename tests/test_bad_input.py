@@ -96,6 +96,7 @@ admm.spring_k                      0
 admm.spring_update                 sometimes
 admm.annealing                     3
 admm.lambda_reset                  0
+admm.palm_lambda_reset             -0.1
 admm.contact_distance              -1e-3
 templates.bootstrap                maybe
 templates.mode                     evolved

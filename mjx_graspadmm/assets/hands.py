@@ -22,7 +22,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 from mjx_graspadmm.assets.geom_primitives import is_collision_geom, primitive_sdf
-from mjx_graspadmm.config import read_yaml
+from mjx_graspadmm.fileio import read_yaml
 
 SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
 HANDS_DIR = SCENES_DIR / "hands"

@@ -32,7 +32,7 @@ import yaml
 
 from mjx_graspadmm.assets.geom_primitives import is_collision_geom, primitive_sdf
 from mjx_graspadmm.assets.hands import SCENES_DIR, HandAsset
-from mjx_graspadmm.config import read_yaml
+from mjx_graspadmm.fileio import read_yaml
 
 CATEGORIES = ("fingertip", "power", "intermediate", "precision")
 TEMPLATES_DIR = SCENES_DIR / "templates"
