@@ -62,7 +62,7 @@ class HandStatic:
     link_kind: tuple              # kind code of that geom
     body_group: tuple             # hand.body_names order -> group index (-1: none)
     num_groups: int
-    root_link: int = -1           # hand.body_names index of the root body (the palm), or -1
+    root_link: int                # hand.body_names index of the root body (the palm)
     sphere_geom: tuple = ()       # covering spheres of the hand's collision geoms: geom id,
     sphere_centre: tuple = ()     # centre in the geom frame (3 floats),
     sphere_radius: tuple = ()     # radius,
@@ -95,8 +95,7 @@ class HandStatic:
             hand_body_ids=tuple(int(m.body(b).id) for b in hand.body_names),
             link_geom=tuple(link_geom), link_kind=tuple(link_kind),
             body_group=tuple(body_group), num_groups=len(group_names),
-            root_link=(hand.body_names.index(hand.root_body)
-                       if hand.root_body in hand.body_names else -1),
+            root_link=hand.body_names.index(hand.root_body),
             object_geoms=tuple(int(g) for g in scene.object_geoms),
             object_meshes=tuple(int(m.geom_dataid[g]) for g in scene.object_geoms),
             **covering_spheres(m, scene.hand_geoms,
