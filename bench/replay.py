@@ -1,7 +1,7 @@
 """Replay a finished run in DexGraspBench's own evaluator and compare verdicts grasp by grasp.
 
     python bench/replay.py RUN_DIR --dexgraspbench DIR [--python PY] [--hand allegro]
-                           [--workers 2] [--label NAME]
+                           [--workers 2] [--label NAME] [--sample N] [--seed S]
 
 Exports the run with ``python -m mjx_graspadmm.export --format dexgraspbench --all`` (no
 conversion afterwards), puts the files at ``DIR/output/<exp>_<hand>/graspdata`` and runs the
@@ -20,6 +20,12 @@ simulation have no squeeze pose to replay. Writes ``bench/results/replay.json`` 
 more than 1 mm) and ``peer_pene_over_1mm_pct`` (% of our passing grasps), ``peer_pene_max_mm``;
 ``<hand>[.<label>].all_attempts.*``, the same over every exported attempt (a post-filter
 rejection counts as our failure).
+
+``--sample N`` judges a size-stratified random sample of N exported attempts (every attempt,
+passed or not; the same number per size where a size has enough, seeded by ``--seed``) instead
+of all of them. Every comparison is also written per size (``.size_<m>.*``) and, for objects of
+the fixed splits of the shared objects (``bench/splits.py``), per split (``.split_<name>.*``,
+and per split and size), each over all the judged attempts.
 
 ``--rejudge`` also runs our evaluator alone on the exported files (the six-disturbance test from
 the files' own pregrasp / grasp / squeeze, no post-filters, as for the BODex reference grasps)
@@ -59,6 +65,64 @@ def our_verdicts(run_dir: Path) -> dict:
         folder = f"{ds.safe_name(str(u['object']))}/{export.scale_folder(float(u['size']))}"
         for i, (ok, stage) in enumerate(zip(u["passed"], u["stage"])):
             out[f"{folder}/{i}.npy"] = (bool(ok), str(stage))
+    return out
+
+
+def stratified_sample(keys: list, n: int, seed: int) -> list:
+    """``n`` of ``keys`` (``<object>/<scale folder>/<i>.npy``), as evenly over the scale folders
+    as their counts allow (a size with fewer attempts than its share gives the rest to the
+    others), drawn at random with ``seed``; all of them when ``n`` is 0 or not smaller."""
+    if n <= 0 or n >= len(keys):
+        return sorted(keys)
+    rng = np.random.default_rng(seed)
+    by_size: dict = {}
+    for k in sorted(keys):
+        by_size.setdefault(k.split("/")[1], []).append(k)
+    pools = {s: list(rng.permutation(v)) for s, v in sorted(by_size.items())}
+    take = {s: 0 for s in pools}
+    left = n
+    while left > 0:
+        open_ = [s for s in pools if take[s] < len(pools[s])]
+        share = max(left // len(open_), 1)
+        for s in open_:
+            add = min(share, len(pools[s]) - take[s], left)
+            take[s] += add
+            left -= add
+    return sorted(k for s, v in pools.items() for k in v[:take[s]])
+
+
+def size_of(key: str) -> str:
+    """The object size (m, 2 decimals) of an exported key's scale folder ``scaleNNN_pose000``."""
+    folder = key.split("/")[1]
+    return f"{float(folder[5:].split('_')[0].replace('p', '.')) / 100:.2f}"
+
+
+def split_name(key: str) -> str:
+    """The fixed split (bench/splits.py) of the key's object, or "" for other objects."""
+    from bench import splits
+    name = key.split("/")[0]
+    for s in splits.SPLITS:
+        if any(n.split("/")[-1] == name for n in splits.split_names(s)):
+            return s
+    return ""
+
+
+def grouped(ours: dict, peer: dict) -> dict:
+    """:func:`compare` over every attempt, per size, per split and per split and size."""
+    out = {}
+    groups: dict = {}
+    for k in ours:
+        if k not in peer:
+            continue
+        sz, sp = size_of(k), split_name(k)
+        groups.setdefault(f"size_{sz}", []).append(k)
+        if sp:
+            groups.setdefault(f"split_{sp}", []).append(k)
+            groups.setdefault(f"split_{sp}.size_{sz}", []).append(k)
+    for g, keys in sorted(groups.items()):
+        figs = compare({k: ours[k] for k in keys}, peer, simulated_only=False)
+        figs.pop("differing")
+        out.update({f"{g}.{k}": v for k, v in figs.items()})
     return out
 
 
@@ -145,6 +209,9 @@ def main(argv=None) -> dict:
                     help="also judge the exported files with our evaluator alone")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="config overrides of that evaluator (on the run's config)")
+    ap.add_argument("--sample", type=int, default=0,
+                    help="judge a size-stratified sample of this many attempts (0 = all)")
+    ap.add_argument("--seed", type=int, default=0, help="the sample's seed")
     args = ap.parse_args(argv)
     run_dir, dgb = Path(args.run_dir), Path(args.dexgraspbench).resolve()
     if not (dgb / "src" / "main.py").is_file():
@@ -152,8 +219,20 @@ def main(argv=None) -> dict:
     out = Path(args.out) if args.out else run_dir / "export" / "replay"
     paths = export.export_run(run_dir, "dexgraspbench", out, include_all=True)
     print(f"exported {len(paths)} grasps to {out}", flush=True)
+    judged_dir = out
+    if args.sample:
+        keys = [Path(p).relative_to(out).as_posix() for p in paths]
+        chosen = stratified_sample(keys, args.sample, args.seed)
+        judged_dir = out.parent / f"{out.name}_sample{args.sample}_seed{args.seed}"
+        for k in chosen:   # links to the exported files: DexGraspBench globs this tree
+            link = judged_dir / k
+            link.parent.mkdir(parents=True, exist_ok=True)
+            if not link.exists():
+                link.symlink_to((out / k).resolve())
+        paths = [out / k for k in chosen]
+        print(f"judging a size-stratified sample of {len(chosen)} in {judged_dir}", flush=True)
     t0 = time.perf_counter()   # (the written object folders under out/objects hold no .npy)
-    peer = run_peer(dgb, args.python, args.hand, out, args.workers)
+    peer = run_peer(dgb, args.python, args.hand, judged_dir, args.workers)
     wall = time.perf_counter() - t0
     verdicts = our_verdicts(run_dir)
     figs = compare(verdicts, peer)
@@ -163,6 +242,7 @@ def main(argv=None) -> dict:
     every = compare(verdicts, peer, simulated_only=False)
     every.pop("differing")
     figures.update({f"{prefix}.all_attempts.{k}": v for k, v in every.items()})
+    figures.update({f"{prefix}.{k}": v for k, v in grouped(verdicts, peer).items()})
     figures[f"{prefix}.peer_seconds_per_grasp"] = round(wall / max(len(peer), 1), 3)
     if args.rejudge:
         figures.update({f"{prefix}.evaluator.{k}": v for k, v in

@@ -60,7 +60,7 @@ templates: {bootstrap: true, mode: hybrid, max_generations: 2, buffer: 1024}
 validate: {contact_tolerance: 0.002, disturbance_force: 1.0, disturbance_duration: 2.0, max_translation: 0.05,
   max_rotation_deg: 15.0, squeeze_gain: 10.0, pregrasp_margin: 0.045, pregrasp_steps: 20, pregrasp_waypoints: 10,
   workers: 0, penetration_tolerance: 0.0001, joint_limit_tolerance: 0.001, pregrasp_substeps: 10, approach_steps: 10,
-  approach_waypoints: 10, approach: path, check_every: 50, early_stop_speed: 0.01, rest_confirm_steps: 5, qp_solver: clarabel, borderline_band: 3.0, squeeze_forces: clarabel,
+  approach_waypoints: 10, approach: straight, check_every: 50, early_stop_speed: 0.01, rest_confirm_steps: 5, qp_solver: clarabel, borderline_band: 3.0, squeeze_forces: clarabel,
   max_qp_contacts: 24, external_max_penetration: 0.01, settle_steps: 20, settle_press: 0.003}
 
 run: {objects: builtin, hand: allegro_right, output: outputs/default, seed: 0, devices: 0, log_level: INFO,

@@ -274,10 +274,11 @@ class ValidateConfig:
     # MuJoCo steps per waypoint while driving pregrasp -> grasp -> squeeze (peers: 10 x 10).
     approach_steps: int = 10
     approach_waypoints: int = 10
-    # The drive from the pregrasp: "path" (its waypoints far -> near, one target each) or
-    # "straight" (farthest waypoint straight to the grasp in ``approach_waypoints`` steps, as
-    # DexGraspBench drives its one pregrasp pose: an export replays its verdict's path).
-    approach: str = "path"
+    # The drive from the pregrasp: "straight" (the farthest waypoint straight to the grasp in
+    # ``approach_waypoints`` steps, as DexGraspBench drives the one pregrasp pose its files
+    # hold: the exported pregrasp, grasp and squeeze are exactly what was judged) or "path"
+    # (the computed waypoints far -> near, one target each, as Dexonomy's own evaluator).
+    approach: str = "straight"
     # Disturbance: steps between displacement checks (early exit), as the peers (50 x 0.004 s).
     check_every: int = 50
     # A direction also ends once every dof is slower than this (m/s, rad/s) at a check and again

@@ -67,6 +67,7 @@ def _menagerie_spec(tmp_path, shared_data, **changes):
     """A user spec for the Menagerie Allegro itself: its own (box) collision geoms."""
     spec = yaml.safe_load((HANDS_DIR / "allegro_right.yaml").read_text())
     spec["mjcf"] = str(shared_data / MENAGERIE_ALLEGRO)
+    spec.pop("validation_mjcf")   # the Menagerie model is its own validation model
     # Menagerie finger boxes are 9.8 mm thick on the palmar side (ours: 12 mm capsules).
     for c in spec["contact_candidates"].values():
         if not c["body"].endswith("_tip") and c["body"] != "palm":
@@ -145,7 +146,7 @@ def test_demo_profile_runs_at_the_hands_demo_size():
 
 def test_builtin_hand_copied_elsewhere_still_loads(tmp_path):
     """A user can copy the built-in hand files and point to them: no code path is special."""
-    for f in ("allegro_right.xml", "allegro_right.yaml"):
+    for f in ("allegro_right.xml", "allegro_right_real.xml", "allegro_right.yaml"):
         shutil.copy(HANDS_DIR / f, tmp_path / f)
     hand = load_hand(f"{tmp_path / 'allegro_right.xml'}:{tmp_path / 'allegro_right.yaml'}")
     assert hand.mjcf_path == (tmp_path / "allegro_right.xml").resolve()
@@ -157,7 +158,7 @@ def test_validation_hand_is_the_real_hands_collision_model(shared_data):
     from mjx_graspadmm.assets.hands import validation_hand
 
     hand = load_hand("allegro_right")
-    assert validation_hand(hand, "") is hand
+    assert validation_hand(hand, "").mjcf_path == HANDS_DIR / "allegro_right_real.xml"
     real = validation_hand(hand, shared_data / MENAGERIE_ALLEGRO)
     assert real.joint_names == hand.joint_names and set(real.body_names) == set(hand.body_names)
     m = real.model()
@@ -166,3 +167,36 @@ def test_validation_hand_is_the_real_hands_collision_model(shared_data):
     assert boxes >= 13   # the Menagerie's finger links and palm are boxes
     with pytest.raises(HandError, match="validate.hand_mjcf"):
         validation_hand(hand, shared_data / "hands/leap_hand/right_hand.xml")
+
+
+def _collision_geoms(m: mujoco.MjModel) -> dict:
+    return {m.body(m.geom_bodyid[g]).name: g for g in range(m.ngeom)
+            if m.geom_contype[g] or m.geom_conaffinity[g]}
+
+
+def test_builtin_validation_model_is_the_menagerie_collision_geometry(allegro, shared_data):
+    """The Allegro's default validation model (``allegro_right_real.xml``) against the Menagerie
+    model DexGraspBench evaluates on, geom by geom: one collision geom per body, the same type,
+    sizes within 0.5 mm, and over 200 random joint configurations every geom's centre within
+    0.5 mm and its axes within 1e-6; link masses within 0.1 g, joint damping and armature equal."""
+    from mjx_graspadmm.assets.hands import validation_hand
+
+    ours = validation_hand(allegro, "").model()
+    ref = mujoco.MjModel.from_xml_path(str(shared_data / MENAGERIE_ALLEGRO))
+    go, gr = _collision_geoms(ours), _collision_geoms(ref)
+    assert set(go) == set(gr) and len(go) == 21
+    for body, g in go.items():
+        assert ours.geom_type[g] == ref.geom_type[gr[body]], body
+        assert np.abs(ours.geom_size[g] - ref.geom_size[gr[body]]).max() <= 5e-4, body
+        assert abs(ours.body(body).mass[0] - ref.body(body).mass[0]) <= 1e-4, body
+    np.testing.assert_allclose(ours.dof_damping, ref.dof_damping)
+    np.testing.assert_allclose(ours.dof_armature, ref.dof_armature)
+    d, dr = mujoco.MjData(ours), mujoco.MjData(ref)
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(200):
+        pose_models(rng.uniform(ours.jnt_range[:, 0], ours.jnt_range[:, 1]), (ours, d), (ref, dr))
+        for body, g in go.items():
+            worst = max(worst, np.linalg.norm(d.geom_xpos[g] - dr.geom_xpos[gr[body]]))
+            assert np.abs(d.geom_xmat[g] - dr.geom_xmat[gr[body]]).max() < 1e-6, body
+    assert worst <= 5e-4

@@ -3,6 +3,10 @@
 # Every finger link's palmar side is its local +x; the palm's front face is x = +0.0111.
 name: allegro_right
 mjcf: allegro_right.xml          # relative to this file
+# What validation judges, stores and counts: the real hand's collision geometry (the Menagerie
+# model's box links and capsule tips, as DexGraspBench evaluates it). The refinement stays on
+# the capsules of allegro_right.xml; each refined pose is settled on this model first.
+validation_mjcf: allegro_right_real.xml
 root_body: palm
 # The templates run.templates=auto runs (name prefixes): the paper's type-unaware setting,
 # Dexonomy's Allegro fingertip templates being 4-fingertip grasps.
