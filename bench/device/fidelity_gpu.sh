@@ -1,23 +1,24 @@
 #!/usr/bin/env bash
-# The main job at its defaults on the 43 shared objects (untouched split first, then tuned), for
-# judging in DexGraspBench afterwards (bench/replay.py, on any CPU machine). One device call
-# runs until $BENCH_TIMEOUT s (540), then packs what it finished: $OUT/run.tar.gz (the run
-# folder: object-size files, manifest, config) and $OUT/objcache.tar.gz (the preprocessed
-# objects). A later call carried with .devdata/run.tar.gz and .devdata/objcache.tar.gz resumes
-# the same run (finished object-sizes are adopted, never redone). Extra config overrides in "$@".
-# Usage on the device: bash bench/device/fidelity_gpu.sh init.attempts=16
+# The main job at its defaults on the shared objects of split $SPLIT (untouched, tuned or all:
+# bench/splits.py), for judging in DexGraspBench afterwards (bench/replay.py, on any CPU
+# machine). One device call runs until $BENCH_TIMEOUT s (540), then packs what it finished:
+# $OUT/run_$SPLIT.tar.gz (the run folder: object-size files, manifest, config) and
+# $OUT/jaxcache.tar.gz (the compile cache). A later call carried with those two in .devdata/
+# resumes the same run (finished object-sizes are adopted, never redone) without compiling
+# again. Extra config overrides in "$@".
+# Usage on the device: SPLIT=tuned bash bench/device/fidelity_gpu.sh
 set -uo pipefail
 source bench/device/prepare_objects.sh || exit 1
-mkdir -p "$HOME/.cache/mjx_graspadmm" /tmp/fid
-[ -f .devdata/objcache.tar.gz ] && tar xzf .devdata/objcache.tar.gz -C "$HOME/.cache/mjx_graspadmm"
-[ -f .devdata/run.tar.gz ] && tar xzf .devdata/run.tar.gz -C /tmp/fid
-python3 bench/splits.py --data /tmp/data --split all --out /tmp/fid/objects.txt || exit 1
+split=${SPLIT:-all}
+mkdir -p /tmp/fid
+[ -f ".devdata/run_$split.tar.gz" ] && tar xzf ".devdata/run_$split.tar.gz" -C /tmp/fid
+python3 bench/splits.py --data /tmp/data --split "$split" --out /tmp/fid/objects.txt || exit 1
 timeout -s INT "${BENCH_TIMEOUT:-540}" python3 -u -m mjx_graspadmm.run \
-  run.objects=/tmp/fid/objects.txt run.output=/tmp/fid/run run.render=0 run.progress=false "$@" \
-  > "$OUT/fidelity_run.log" 2>&1
+  run.objects=/tmp/fid/objects.txt "run.output=/tmp/fid/run_$split" run.render=0 \
+  run.progress=false "$@" > "$OUT/fidelity_$split.log" 2>&1
 echo "run exit $?"
-tail -n 25 "$OUT/fidelity_run.log"
-tar czf "$OUT/run.tar.gz" -C /tmp/fid --exclude=run/render run
-tar czf "$OUT/objcache.tar.gz" -C "$HOME/.cache/mjx_graspadmm" .
+tail -n 25 "$OUT/fidelity_$split.log"
+tar czf "$OUT/run_$split.tar.gz" -C /tmp/fid --exclude="run_$split/render" "run_$split"
+tar czf "$OUT/jaxcache.tar.gz" -C /tmp/jaxcache .
 ls -la "$OUT"
 exit 0
