@@ -461,3 +461,25 @@ def test_qp_stage_by_clarabel_agrees_with_the_batched_projected_gradient():
     for a, b in zip(by_ref, by_pg):
         if a[0] <= thr:
             assert np.abs(a[1] - b[1]).max() < 1e-9
+
+
+def test_real_geometry_model_judges_as_the_menagerie_model(shared_data, hand):
+    """The Allegro's default validation model (allegro_right_real.xml) and the Menagerie model
+    DexGraspBench evaluates on judge the same grasp alike: the tip pinch on a thin box (tips
+    0.5 mm off each face) and the same box 2 mm thicker (penetrating). Same stage, contacts and
+    penetration within 1e-6 m, object motion within 0.1 mm and 0.1 deg."""
+    from mjx_graspadmm.assets.hands import validation_hand
+
+    real = validation_hand(hand, "")
+    menagerie = validation_hand(hand, shared_data / "hands/wonik_allegro/right_hand.xml")
+    assert real.mjcf_path.name == "allegro_right_real.xml"
+    for extra in (0.0, 0.002):
+        pieces, grasps = _box_grasp(hand, extra_thickness=extra)
+        a, b = (Validator(h, pieces, np.zeros(3), _jax_squeeze()).validate(
+            grasps, required_groups=["ff", "th"], workers=1)[0] for h in (real, menagerie))
+        assert (a.stage, a.passed, a.num_contacts) == (b.stage, b.passed, b.num_contacts), (a, b)
+        assert abs(a.ho_penetration_m - b.ho_penetration_m) <= 1e-6
+        if np.isfinite(b.displacement_m):
+            assert abs(a.displacement_m - b.displacement_m) <= 1e-4
+            assert abs(a.rotation_deg - b.rotation_deg) <= 0.1
+    assert extra and a.stage == "penetration"
