@@ -12,6 +12,7 @@ the best B), and the MJX collision settings.
 
     python bench/admm.py [--batches 1024 4096 16384] [--iterations 50] [--substeps 10]
     python bench/admm.py --set scene.opt_ls_iterations=8 --label ls8   # an A/B under gpu.ls8.*
+    python bench/admm.py --set run.hand=allegro_right_capsules --label capsules   # another hand
     python bench/admm.py --quality-check cpu.s25_budget_default cpu.s25_budget_10_8
 
 ``--quality-check OLD NEW`` runs nothing: it records issue 16's quality check, the ADMM GSR of
@@ -163,7 +164,8 @@ def main(argv=None):
     batches = args.batches or ([1024, 4096, 16384] if backend == "gpu" else [32])
     cfg = load_config(None, [f"admm.iterations={args.iterations}",
                              f"admm.substeps={args.substeps}", *args.set])
-    case = mug_case(cfg)
+    from mjx_graspadmm.assets.hands import load_hand
+    case = mug_case(cfg, load_hand(cfg.run.hand))
     base = case.initialise(jax.random.PRNGKey(0))
     refiner = admm.Refiner(case.hand, cfg)
     mx = refiner.model_for(case.obj)

@@ -133,9 +133,12 @@ class SceneConfig:
     mjx_max_contact_points: int = 32
     # Exact broadphase (mjx_collision): the hand-sphere / hand-box x piece pairs per candidate
     # nearest by bounding box kept for MJX's narrowphase, exactly MJX's step while no more reach
-    # their box (refined mug: <= 70 of 1,968 spheres); 0 = every pair (mjx.step itself).
+    # their box (refined mug: <= 70 of 1,968 spheres); 0 = every pair (mjx.step itself). The
+    # Allegro's real links are 17 boxes: at 2 box pairs its links passed through the object
+    # (CPU, 3 objects x 3 sizes x 16: 33 of 144 attempts rejected for penetration, mostly the
+    # distal boxes), at 16 none did and GSR rose from 45.1 to 56.9 %.
     mjx_sphere_pairs: int = 96
-    mjx_box_pairs: int = 2
+    mjx_box_pairs: int = 16
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).
     mjx_impl: str = "jax"
     # MJX has no mesh margins: the object's collision hulls are inflated by this much (m) so

@@ -31,8 +31,9 @@ def test_builtin_allegro_spec(allegro):
     assert np.allclose(np.linalg.norm(allegro.candidate_normals, axis=1), 1.0, atol=1e-6)
 
 
-def test_primitive_collision_geometry_only(allegro):
-    m = allegro.model()
+def test_primitive_collision_geometry_only():
+    """The all-capsule Allegro (allegro_right_capsules): capsule links and tips, a box palm."""
+    m = load_hand("allegro_right_capsules").model()
     types = {mujoco.mjtGeom(t).name for t in m.geom_type}
     assert types <= {"mjGEOM_CAPSULE", "mjGEOM_BOX"} and m.nmesh == 0
     finger_geoms = [m.geom(g).name for g in range(m.ngeom) if m.geom(g).name != "palm"]
@@ -41,9 +42,10 @@ def test_primitive_collision_geometry_only(allegro):
     assert np.all(m.body_inertia[1:] > 0)
 
 
-def test_forward_kinematics_match_menagerie_within_1mm(allegro, shared_data):
+@pytest.mark.parametrize("name", ["allegro_right", "allegro_right_capsules"])
+def test_forward_kinematics_match_menagerie_within_1mm(name, shared_data):
     """200 random joint configurations: every link frame and fingertip within 1 mm."""
-    ours = allegro.model()
+    ours = load_hand(name).model()
     ref = mujoco.MjModel.from_xml_path(str(shared_data / MENAGERIE_ALLEGRO))
     assert [ours.joint(j).name for j in range(ours.njnt)] == \
         [ref.joint(j).name for j in range(ref.njnt)]
@@ -67,11 +69,7 @@ def _menagerie_spec(tmp_path, shared_data, **changes):
     """A user spec for the Menagerie Allegro itself: its own (box) collision geoms."""
     spec = yaml.safe_load((HANDS_DIR / "allegro_right.yaml").read_text())
     spec["mjcf"] = str(shared_data / MENAGERIE_ALLEGRO)
-    spec.pop("validation_mjcf")   # the Menagerie model is its own validation model
-    # Menagerie finger boxes are 9.8 mm thick on the palmar side (ours: 12 mm capsules).
-    for c in spec["contact_candidates"].values():
-        if not c["body"].endswith("_tip") and c["body"] != "palm":
-            c["point"][0] = 0.0098
+    # (its finger boxes are 9.8 mm thick on the palmar side, as the built-in spec's pads)
     spec.update(changes)
     path = tmp_path / "menagerie_allegro.yaml"
     path.write_text(yaml.safe_dump(spec))
@@ -146,10 +144,10 @@ def test_demo_profile_runs_at_the_hands_demo_size():
 
 def test_builtin_hand_copied_elsewhere_still_loads(tmp_path):
     """A user can copy the built-in hand files and point to them: no code path is special."""
-    for f in ("allegro_right.xml", "allegro_right_real.xml", "allegro_right.yaml"):
+    for f in ("allegro_right_real.xml", "allegro_right.yaml"):
         shutil.copy(HANDS_DIR / f, tmp_path / f)
-    hand = load_hand(f"{tmp_path / 'allegro_right.xml'}:{tmp_path / 'allegro_right.yaml'}")
-    assert hand.mjcf_path == (tmp_path / "allegro_right.xml").resolve()
+    hand = load_hand(f"{tmp_path / 'allegro_right_real.xml'}:{tmp_path / 'allegro_right.yaml'}")
+    assert hand.mjcf_path == (tmp_path / "allegro_right_real.xml").resolve()
 
 
 def test_validation_hand_is_the_real_hands_collision_model(shared_data):
@@ -158,7 +156,10 @@ def test_validation_hand_is_the_real_hands_collision_model(shared_data):
     from mjx_graspadmm.assets.hands import validation_hand
 
     hand = load_hand("allegro_right")
-    assert validation_hand(hand, "").mjcf_path == HANDS_DIR / "allegro_right_real.xml"
+    assert validation_hand(hand, "") is hand
+    assert hand.mjcf_path == HANDS_DIR / "allegro_right_real.xml"
+    capsules = load_hand("allegro_right_capsules")
+    assert validation_hand(capsules, "").mjcf_path == HANDS_DIR / "allegro_right_real.xml"
     real = validation_hand(hand, shared_data / MENAGERIE_ALLEGRO)
     assert real.joint_names == hand.joint_names and set(real.body_names) == set(hand.body_names)
     m = real.model()
@@ -175,13 +176,11 @@ def _collision_geoms(m: mujoco.MjModel) -> dict:
 
 
 def test_builtin_validation_model_is_the_menagerie_collision_geometry(allegro, shared_data):
-    """The Allegro's default validation model (``allegro_right_real.xml``) against the Menagerie
-    model DexGraspBench evaluates on, geom by geom: one collision geom per body, the same type,
+    """The Allegro's model (``allegro_right_real.xml``, refined and validated on) against the
+    Menagerie model DexGraspBench evaluates on, geom by geom: one collision geom per body, the same type,
     sizes within 0.5 mm, and over 200 random joint configurations every geom's centre within
     0.5 mm and its axes within 1e-6; link masses within 0.1 g, joint damping and armature equal."""
-    from mjx_graspadmm.assets.hands import validation_hand
-
-    ours = validation_hand(allegro, "").model()
+    ours = allegro.model()
     ref = mujoco.MjModel.from_xml_path(str(shared_data / MENAGERIE_ALLEGRO))
     go, gr = _collision_geoms(ours), _collision_geoms(ref)
     assert set(go) == set(gr) and len(go) == 21

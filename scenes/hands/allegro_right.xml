@@ -1,5 +1,6 @@
 <!--
-  Allegro Hand V4 (right), written for mjx_graspadmm.
+  Allegro Hand V4 (right) on all-capsule links, written for mjx_graspadmm: the refinement model of
+  allegro_right_capsules.yaml (MJX's fast path), validated on allegro_right_real.xml.
 
   Kinematics (body offsets, joint order, axes and ranges, root frame) follow the real hand as
   described by the MuJoCo Menagerie model `wonik_allegro/right_hand.xml`; tests/test_hands.py

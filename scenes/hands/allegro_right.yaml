@@ -1,12 +1,12 @@
-# Hand spec for the built-in Allegro hand (scenes/hands/allegro_right.xml).
+# Hand spec for the built-in Allegro hand: refined and validated on the real hand's collision
+# geometry (scenes/hands/allegro_right_real.xml: the MuJoCo Menagerie model's box links and
+# capsule tips, as DexGraspBench evaluates it). allegro_right_capsules.yaml is the same hand on
+# all-capsule links (MJX's fast path), validated on this geometry after a settle.
 # Points and normals are in the frame of their body, in metres; normals point OUT of the hand.
-# Every finger link's palmar side is its local +x; the palm's front face is x = +0.0111.
+# Every finger link's palmar side is its local +x: the link boxes' face at x = +0.0098, the
+# fingertip capsules' at x = +0.012; the palm's front face is x = +0.0111.
 name: allegro_right
-mjcf: allegro_right.xml          # relative to this file
-# What validation judges, stores and counts: the real hand's collision geometry (the Menagerie
-# model's box links and capsule tips, as DexGraspBench evaluates it). The refinement stays on
-# the capsules of allegro_right.xml; each refined pose is settled on this model first.
-validation_mjcf: allegro_right_real.xml
+mjcf: allegro_right_real.xml     # relative to this file
 root_body: palm
 # The templates run.templates=auto runs (name prefixes): the paper's type-unaware setting,
 # Dexonomy's Allegro fingertip templates being 4-fingertip grasps.
@@ -22,23 +22,23 @@ groups:
   palm: [palm]
 # Contact candidates: named points (with outward normals) where the hand may touch an object.
 contact_candidates:
-  ff_proximal_pad: {body: ff_proximal, point: [0.012, 0, 0.027], normal: [1, 0, 0]}
-  ff_medial_pad:   {body: ff_medial,   point: [0.012, 0, 0.0192], normal: [1, 0, 0]}
+  ff_proximal_pad: {body: ff_proximal, point: [0.0098, 0, 0.027], normal: [1, 0, 0]}
+  ff_medial_pad:   {body: ff_medial,   point: [0.0098, 0, 0.0192], normal: [1, 0, 0]}
   ff_tip_pad:      {body: ff_tip,      point: [0.012, 0, 0.019], normal: [1, 0, 0]}
   ff_tip_front:    {body: ff_tip,      point: [0.012, 0, 0.029], normal: [1, 0, 0]}
   ff_tip_end:      {body: ff_tip,      point: [0.008485, 0, 0.037485], normal: [0.707107, 0, 0.707107]}
-  mf_proximal_pad: {body: mf_proximal, point: [0.012, 0, 0.027], normal: [1, 0, 0]}
-  mf_medial_pad:   {body: mf_medial,   point: [0.012, 0, 0.0192], normal: [1, 0, 0]}
+  mf_proximal_pad: {body: mf_proximal, point: [0.0098, 0, 0.027], normal: [1, 0, 0]}
+  mf_medial_pad:   {body: mf_medial,   point: [0.0098, 0, 0.0192], normal: [1, 0, 0]}
   mf_tip_pad:      {body: mf_tip,      point: [0.012, 0, 0.019], normal: [1, 0, 0]}
   mf_tip_front:    {body: mf_tip,      point: [0.012, 0, 0.029], normal: [1, 0, 0]}
   mf_tip_end:      {body: mf_tip,      point: [0.008485, 0, 0.037485], normal: [0.707107, 0, 0.707107]}
-  rf_proximal_pad: {body: rf_proximal, point: [0.012, 0, 0.027], normal: [1, 0, 0]}
-  rf_medial_pad:   {body: rf_medial,   point: [0.012, 0, 0.0192], normal: [1, 0, 0]}
+  rf_proximal_pad: {body: rf_proximal, point: [0.0098, 0, 0.027], normal: [1, 0, 0]}
+  rf_medial_pad:   {body: rf_medial,   point: [0.0098, 0, 0.0192], normal: [1, 0, 0]}
   rf_tip_pad:      {body: rf_tip,      point: [0.012, 0, 0.019], normal: [1, 0, 0]}
   rf_tip_front:    {body: rf_tip,      point: [0.012, 0, 0.029], normal: [1, 0, 0]}
   rf_tip_end:      {body: rf_tip,      point: [0.008485, 0, 0.037485], normal: [0.707107, 0, 0.707107]}
-  th_proximal_pad: {body: th_proximal, point: [0.012, 0, 0.00885], normal: [1, 0, 0]}
-  th_medial_pad:   {body: th_medial,   point: [0.012, 0, 0.0257], normal: [1, 0, 0]}
+  th_proximal_pad: {body: th_proximal, point: [0.0098, 0, 0.00885], normal: [1, 0, 0]}
+  th_medial_pad:   {body: th_medial,   point: [0.0098, 0, 0.0257], normal: [1, 0, 0]}
   th_tip_pad:      {body: th_tip,      point: [0.012, 0, 0.035], normal: [1, 0, 0]}
   th_tip_front:    {body: th_tip,      point: [0.012, 0, 0.043], normal: [1, 0, 0]}
   th_tip_end:      {body: th_tip,      point: [0.008485, 0, 0.051485], normal: [0.707107, 0, 0.707107]}

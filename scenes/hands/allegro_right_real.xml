@@ -1,9 +1,10 @@
 <!--
-  Allegro Hand V4 (right), the real hand's collision geometry: the model mjx_graspadmm validates
-  the Allegro on (the spec's validation_mjcf), written for mjx_graspadmm.
+  Allegro Hand V4 (right), the real hand's collision geometry, written for mjx_graspadmm: the
+  model the built-in Allegro (allegro_right.yaml) is refined and validated on, and the one the
+  all-capsule variant (allegro_right_capsules.yaml) is validated on.
 
-  Bodies, joints, actuators and kinematics are those of allegro_right.xml (the refinement's
-  capsule model). Collision geometry and link inertias are the real hand's as the MuJoCo
+  Bodies, joints, actuators and kinematics are those of allegro_right.xml (the all-capsule
+  model). Collision geometry and link inertias are the real hand's as the MuJoCo
   Menagerie model `wonik_allegro/right_hand.xml` gives them and DexGraspBench evaluates on: box
   links (the palm, bases, proximal, medial and distal links), capsule fingertips; masses and
   inertias as that model's compile yields them from its meshes; no joint armature, and only the
