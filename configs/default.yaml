@@ -40,7 +40,7 @@ scene:
   mjx_max_geom_pairs: 0
   mjx_max_contact_points: 32
   mjx_sphere_pairs: 96
-  mjx_box_pairs: 16
+  mjx_box_pairs: 32
   mjx_impl: jax
   mjx_object_inflation: 0.001
   mjx_capsule_spheres: 0.005
