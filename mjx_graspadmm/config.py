@@ -137,7 +137,7 @@ class SceneConfig:
     # Allegro's real links are 17 boxes: at 2 box pairs its links passed through the object
     # (CPU, 3 objects x 3 sizes x 16: 33 of 144 attempts rejected for penetration, mostly the
     # distal boxes), at 16 one was and GSR rose from 45.1 to 56.9 %. Of 288 such grasps, the
-    # box pairs reaching their piece's box were median 7, at most 31: 32 keeps the step exact.
+    # box pairs reaching their piece's box were median 7, at most 31: 32 keeps every one.
     mjx_sphere_pairs: int = 96
     mjx_box_pairs: int = 32
     # MJX backend: "jax" (default) or "warp" (needs warp-lang).

@@ -22,7 +22,8 @@ PIECES = [CUBE, CUBE * [1 / 3, 1 / 3, 1] + [0, 0, 0.05]]
 
 @pytest.fixture(scope="module")
 def hand():
-    return load_hand("allegro_right")
+    # The all-capsule Allegro: the sphere-chain and self-collision facts below are its own.
+    return load_hand("allegro_right_capsules")
 
 
 @pytest.fixture(scope="module")
@@ -285,7 +286,7 @@ def test_joint_frictionloss_stays_out_of_the_optimisation_scene(tmp_path, hand):
         joint.frictionloss = 0.01
     xml = tmp_path / "allegro_frictionloss.xml"
     xml.write_text(spec.to_xml())
-    rough = load_hand(spec=HANDS_DIR / "allegro_right.yaml", mjcf=xml)
+    rough = load_hand(spec=HANDS_DIR / "allegro_right_capsules.yaml", mjcf=xml)
     plain_opt = build_optimisation_scene(hand, PIECES, SceneConfig()).model
     rough_opt = build_optimisation_scene(rough, PIECES, SceneConfig()).model
     rough_eval = build_evaluation_scene(rough, PIECES, np.zeros(3), SceneConfig()).model

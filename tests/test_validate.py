@@ -22,7 +22,8 @@ GAP = 5e-4  # each fingertip pad starts 0.5 mm from its box face
 
 @pytest.fixture(scope="module")
 def hand():
-    return load_hand("allegro_right")
+    # The all-capsule Allegro: the pinches below are built on its 12 mm pads.
+    return load_hand("allegro_right_capsules")
 
 
 def _pinch(hand):
