@@ -97,24 +97,16 @@ def size_of(key: str) -> str:
     return f"{float(folder[5:].split('_')[0].replace('p', '.')) / 100:.2f}"
 
 
-def split_name(key: str) -> str:
-    """The fixed split (bench/splits.py) of the key's object, or "" for other objects."""
-    from bench import splits
-    name = key.split("/")[0]
-    for s in splits.SPLITS:
-        if any(n.split("/")[-1] == name for n in splits.split_names(s)):
-            return s
-    return ""
-
-
 def grouped(ours: dict, peer: dict) -> dict:
     """:func:`compare` over every attempt, per size, per split and per split and size."""
+    from bench.splits import split_of_object
+
     out = {}
     groups: dict = {}
     for k in ours:
         if k not in peer:
             continue
-        sz, sp = size_of(k), split_name(k)
+        sz, sp = size_of(k), split_of_object(k.split("/")[0])
         groups.setdefault(f"size_{sz}", []).append(k)
         if sp:
             groups.setdefault(f"split_{sp}", []).append(k)

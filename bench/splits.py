@@ -12,6 +12,7 @@ The lists are ``bench/split_untouched.txt`` and ``bench/split_tuned.txt``, drawn
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -28,14 +29,14 @@ def split_names(split: str) -> list[str]:
     return [ln.strip() for ln in lines if ln.strip() and not ln.startswith("#")]
 
 
-def split_of(object_dir: str | Path) -> str:
-    """The split an object folder (``.../<dataset>/<object>``) belongs to."""
-    p = Path(object_dir)
-    name = f"{p.parent.name}/{p.name}"
-    for s in SPLITS:
-        if name in split_names(s):
-            return s
-    raise KeyError(f"{object_dir}: in neither split")
+@functools.lru_cache(maxsize=1)
+def _split_by_object() -> dict:
+    return {n.split("/")[-1]: s for s in SPLITS for n in split_names(s)}
+
+
+def split_of_object(name: str) -> str:
+    """The split of an object by its name (its folder's, as a run names it), "" if in neither."""
+    return _split_by_object().get(name, "")
 
 
 def main() -> None:
