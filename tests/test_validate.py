@@ -114,7 +114,8 @@ def test_box_pinch_passes_all_six_directions(box_case):
 def test_straight_approach_is_the_peer_files_drive(box_case, hand):
     """``validate.approach=straight`` drives from the farthest computed pregrasp straight to the
     grasp: the same end state (displacement and rotation equal to 1e-12) as validating the grasp
-    with that one pregrasp pose given, as a DexGraspBench file holds it."""
+    with that one pregrasp pose given, as a DexGraspBench file holds it. It is the default."""
+    assert Config().validate.approach == "straight"
     val, grasps = box_case
     cfg = _jax_squeeze()
     cfg = dataclasses.replace(cfg, validate=dataclasses.replace(cfg.validate, approach="straight"))
